@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# Install causalnav and everything it needs on a fresh Debian/Ubuntu machine (CPU, no display).
+#   - Mesa's EGL/OSMesa libraries so MuJoCo renders offscreen,
+#   - torch 2.13.0 first (on this project's machines that is the CPU wheel on disk; elsewhere set
+#     TORCH_SPEC, e.g. TORCH_SPEC="torch --index-url https://download.pytorch.org/whl/cu124"),
+#   - the package itself, editable, with its test tools.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+SUDO=""
+if [ "$(id -u)" != "0" ] && command -v sudo >/dev/null; then SUDO="sudo"; fi
+if command -v apt-get >/dev/null; then
+  missing=""
+  for pkg in libegl1 libgl1-mesa-dri libosmesa6; do
+    dpkg -s "$pkg" >/dev/null 2>&1 || missing="$missing $pkg"
+  done
+  if [ -n "$missing" ]; then
+    $SUDO apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq $missing
+  fi
+fi
+PY=${PYTHON:-python3}
+$PY -m pip install -q ${TORCH_SPEC:-torch==2.13.0}
+$PY -m pip install -q -e ".[dev]"
+echo "causalnav installed: $($PY -c 'import causalnav; print(causalnav.code_version())')"
