@@ -1,0 +1,183 @@
+"""The in-memory form of one recorded expert episode: named arrays at 20 Hz plus attributes.
+
+The expert pilot returns an :class:`Episode`; the store writes it to one Zarr group and reads it
+back. ``T`` is the number of records (one per 50 ms control step), ``H = W`` the image size, ``K``
+the number of markers, ``M`` the number of mocap bodies.
+
+| array        | dtype   | shape         | meaning                                         |
+|--------------|---------|---------------|-------------------------------------------------|
+| ``image``    | uint8   | (T, H, W, 3)  | RGB the expert saw (after weather)              |
+| ``position`` | float64 | (T, 3)        | world frame, metres                             |
+| ``quaternion``| float64| (T, 4)        | w x y z, body -> world                          |
+| ``velocity`` | float64 | (T, 3)        | world frame, m/s                                |
+| ``command``  | float32 | (T, 4)        | expert's (vx, vy, vz m/s world, yaw rad)        |
+| ``target``   | float64 | (T, 3)        | current target/marker position (NaN if none)    |
+| ``markers``  | float64 | (T, K, 3)     | all marker positions (NaN when hidden)          |
+| ``phase``    | int16   | (T,)          | task phase (e.g. hiking marker index)           |
+| ``collision``| bool    | (T,)          | contact of the drone's collision geom           |
+| ``qpos``     | float64 | (T, nq)       | MuJoCo qpos, for re-rendering                   |
+| ``qvel``     | float64 | (T, nv)       | MuJoCo qvel                                     |
+| ``mocap_pos``| float64 | (T, M, 3)     | MuJoCo mocap body positions                     |
+
+Attributes (JSON-able dict, keys in :data:`REQUIRED_ATTRS` must be present; the others in
+:data:`KNOWN_ATTRS` are recommended): ``env_id``, ``task``, ``weather``, ``episode_seed``,
+``world_seed``, ``image_size``, ``control_rate_hz``; and ``world`` (``WorldSpec.to_dict()``),
+``task_config``, ``weather_intensity``, ``expert`` (``ExpertConfig`` as a dict), ``camera``
+(camera settings used by ``data export``: ``fovy_deg``, ``pos`` (3,) and ``quat`` (4,) of the
+camera in the drone body frame), ``code_version``, ``reason``.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from causalnav.errors import DataError
+
+IMAGE = "image"
+POSITION = "position"
+QUATERNION = "quaternion"
+VELOCITY = "velocity"
+COMMAND = "command"
+TARGET = "target"
+MARKERS = "markers"
+PHASE = "phase"
+COLLISION = "collision"
+QPOS = "qpos"
+QVEL = "qvel"
+MOCAP_POS = "mocap_pos"
+
+#: name -> (dtype, trailing shape). ``None`` in the trailing shape means "any size"; the string
+#: ``"image"`` is resolved to (H, W, 3). The leading axis is always T.
+ARRAY_SPECS: dict[str, tuple[np.dtype, tuple[int | None, ...]]] = {
+    IMAGE: (np.dtype(np.uint8), (None, None, 3)),
+    POSITION: (np.dtype(np.float64), (3,)),
+    QUATERNION: (np.dtype(np.float64), (4,)),
+    VELOCITY: (np.dtype(np.float64), (3,)),
+    COMMAND: (np.dtype(np.float32), (4,)),
+    TARGET: (np.dtype(np.float64), (3,)),
+    MARKERS: (np.dtype(np.float64), (None, 3)),
+    PHASE: (np.dtype(np.int16), ()),
+    COLLISION: (np.dtype(np.bool_), ()),
+    QPOS: (np.dtype(np.float64), (None,)),
+    QVEL: (np.dtype(np.float64), (None,)),
+    MOCAP_POS: (np.dtype(np.float64), (None, 3)),
+}
+#: All array names, in storage order.
+ARRAY_NAMES: tuple[str, ...] = tuple(ARRAY_SPECS)
+
+REQUIRED_ATTRS: tuple[str, ...] = (
+    "env_id",
+    "task",
+    "weather",
+    "episode_seed",
+    "world_seed",
+    "image_size",
+    "control_rate_hz",
+)
+KNOWN_ATTRS: tuple[str, ...] = (
+    *REQUIRED_ATTRS,
+    "world",
+    "task_config",
+    "weather_intensity",
+    "expert",
+    "camera",
+    "code_version",
+    "reason",
+)
+
+#: Control (= recording) rate of the env, Hz.
+CONTROL_RATE_HZ = 20.0
+
+
+@dataclass
+class Episode:
+    """One expert episode: ``arrays`` (names in :data:`ARRAY_NAMES`, leading axis T) and ``attrs``.
+
+    Build it, then call :meth:`validate` (the store does so before writing). Arrays are kept as
+    given (no copies); ``attrs`` must be JSON-serialisable.
+    """
+
+    arrays: dict[str, np.ndarray]
+    attrs: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def length(self) -> int:
+        """Number of records T (the leading axis of ``position``)."""
+        if POSITION not in self.arrays:
+            raise DataError(f"episode has no {POSITION!r} array; arrays: {sorted(self.arrays)}")
+        return int(self.arrays[POSITION].shape[0])
+
+    @property
+    def image_size(self) -> tuple[int, int]:
+        """Image (H, W) in pixels."""
+        shape = self.arrays[IMAGE].shape
+        return int(shape[1]), int(shape[2])
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.arrays[name]
+
+    def validate(self) -> Episode:
+        """Check array names, dtypes and shapes, equal lengths and the attrs; return ``self``.
+
+        Raises :class:`~causalnav.errors.DataError` naming the first problem found.
+        """
+        missing = [n for n in ARRAY_NAMES if n not in self.arrays]
+        extra = [n for n in self.arrays if n not in ARRAY_SPECS]
+        if missing or extra:
+            raise DataError(
+                f"episode arrays do not match the schema: missing {missing}, unexpected {extra}; "
+                f"expected exactly {list(ARRAY_NAMES)}"
+            )
+        length = self.length
+        if length < 1:
+            raise DataError("episode has no records (T = 0); keep only episodes with records")
+        for name, (dtype, trailing) in ARRAY_SPECS.items():
+            arr = self.arrays[name]
+            if not isinstance(arr, np.ndarray):
+                raise DataError(f"episode array {name!r} is a {type(arr).__name__}, not a numpy array")
+            if arr.dtype != dtype:
+                raise DataError(f"episode array {name!r} has dtype {arr.dtype}; expected {dtype}")
+            if arr.ndim != 1 + len(trailing):
+                raise DataError(
+                    f"episode array {name!r} has shape {arr.shape}; expected {1 + len(trailing)} "
+                    f"dimensions (T, {', '.join('*' if d is None else str(d) for d in trailing)})"
+                )
+            if arr.shape[0] != length:
+                raise DataError(
+                    f"episode array {name!r} has {arr.shape[0]} records but {POSITION!r} has "
+                    f"{length}; all arrays must have the same length T"
+                )
+            for axis, want in enumerate(trailing, start=1):
+                if want is not None and arr.shape[axis] != want:
+                    raise DataError(
+                        f"episode array {name!r} has shape {arr.shape}; axis {axis} must be {want}"
+                    )
+        h, w = self.image_size
+        if h < 1 or w < 1:
+            raise DataError(f"episode images have size {h}x{w}; they must be at least 1x1")
+        self._validate_attrs(h, w)
+        return self
+
+    def _validate_attrs(self, h: int, w: int) -> None:
+        missing = [k for k in REQUIRED_ATTRS if k not in self.attrs]
+        if missing:
+            raise DataError(
+                f"episode attrs lack {missing}; required attrs: {list(REQUIRED_ATTRS)}"
+            )
+        try:
+            json.dumps(self.attrs, allow_nan=False)
+        except (TypeError, ValueError) as err:
+            raise DataError(f"episode attrs are not JSON-serialisable ({err}); use plain types") from err
+        size = self.attrs["image_size"]
+        if not isinstance(size, int) or (h, w) != (size, size):
+            raise DataError(
+                f"episode attr image_size={size!r} does not match the images' {h}x{w}; "
+                "set image_size to the (square) image side in pixels"
+            )
+        rate = self.attrs["control_rate_hz"]
+        if not isinstance(rate, (int, float)) or rate <= 0:
+            raise DataError(f"episode attr control_rate_hz={rate!r}; it must be a positive number")
