@@ -1,0 +1,175 @@
+"""`TrainConfig`: every setting of one training run, frozen and validated at construction.
+
+Defaults follow the paper's protocol (DESIGN.md section 4): Adam with lr 5e-4 and betas
+(0.9, 0.999), batches of 8 windows of 64 steps, at most 30 epochs, the best epoch chosen on the
+validation set.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from causalnav.errors import ConfigError
+
+#: The paper trains at most this many epochs.
+MAX_EPOCHS = 30
+#: Accepted values of ``TrainConfig.device`` (Lightning accelerator names).
+DEVICES = ("auto", "cpu", "gpu", "cuda", "mps")
+#: Accepted values of ``TrainConfig.precision`` (Lightning precision names).
+PRECISIONS = ("32-true", "32", "64-true", "16-mixed", "bf16-mixed", "bf16-true", "16-true")
+
+
+def _check_int(name: str, value: object, low: int, high: int | None = None, hint: str = "") -> None:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(f"{name}={value!r} must be an integer{hint}")
+    if value < low or (high is not None and value > high):
+        allowed = f">= {low}" if high is None else f"between {low} and {high}"
+        raise ConfigError(f"{name}={value} is not allowed; use an integer {allowed}{hint}")
+
+
+def _check_optional_int(name: str, value: object, low: int) -> None:
+    if value is not None:
+        _check_int(name, value, low, hint=" (or None for no limit)")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Settings of one training run.
+
+    Attributes:
+        model: registered model name (``causalnav.models.MODEL_NAMES``), e.g. ``"ncp"``.
+        data: path of a dataset folder written by ``causalnav collect``.
+        seed: seeds weights, shuffling and dropout; the same seed gives the same curves.
+        epochs: number of epochs, 1 to 30 (the paper's maximum).
+        batch_size: windows per batch (paper: 8).
+        lr: Adam learning rate (paper: 5e-4).
+        betas: Adam betas (paper: (0.9, 0.999)).
+        window: steps per training window (paper: 64); episodes need ``window + 1`` records.
+        stride: steps between the starts of consecutive training windows; ``None`` uses the
+            dataset's default.
+        val_fraction: share of episodes held out for validation when the dataset has no split.
+        num_workers: DataLoader worker processes (0 loads in the main process, best on 2 cores).
+        out: root folder of runs; the run goes to ``out/<task>-<world>/<model>/seed<k>/``.
+        device: ``"auto"``, ``"cpu"``, ``"gpu"``/``"cuda"`` or ``"mps"``.
+        devices: number of devices; more than 1 trains data-parallel (DDP).
+        precision: Lightning precision, e.g. ``"32-true"`` or ``"bf16-mixed"``.
+        limit_train_batches: at most this many training batches per epoch (smoke runs).
+        limit_val_batches: at most this many validation batches per epoch (smoke runs).
+        model_overrides: keyword arguments for ``build_model`` (e.g. ``{"units": 32}``).
+        threads: ``torch.set_num_threads`` value; ``None`` keeps torch's default.
+        deterministic: use deterministic algorithms (``True``), warn only (``"warn"``) or not.
+        progress_bar: show a progress bar.
+        log_every_n_steps: logging period of the step-level training loss, in steps.
+    """
+
+    model: str = "ncp"
+    data: str = ""
+    seed: int = 0
+    epochs: int = MAX_EPOCHS
+    batch_size: int = 8
+    lr: float = 5e-4
+    betas: tuple[float, float] = (0.9, 0.999)
+    window: int = 64
+    stride: int | None = None
+    val_fraction: float = 0.1
+    num_workers: int = 0
+    out: str = "runs"
+    device: str = "auto"
+    devices: int = 1
+    precision: str = "32-true"
+    limit_train_batches: int | None = None
+    limit_val_batches: int | None = None
+    model_overrides: Mapping[str, Any] = field(default_factory=dict)
+    threads: int | None = None
+    deterministic: bool | str = True
+    progress_bar: bool = True
+    log_every_n_steps: int = 10
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "data", str(self.data))
+        object.__setattr__(self, "out", str(self.out))
+        object.__setattr__(self, "betas", tuple(float(b) for b in self.betas))
+        object.__setattr__(self, "model_overrides", dict(self.model_overrides))
+        if not isinstance(self.model, str) or not self.model:
+            raise ConfigError(f"model={self.model!r}; give a registered model name such as 'ncp'")
+        if not self.data:
+            raise ConfigError("data is empty; give the path of a dataset folder (causalnav collect)")
+        _check_int("seed", self.seed, 0)
+        _check_int("epochs", self.epochs, 1, MAX_EPOCHS, " (the paper's protocol trains at most 30)")
+        _check_int("batch_size", self.batch_size, 1)
+        if not isinstance(self.lr, (int, float)) or not math.isfinite(self.lr) or self.lr <= 0:
+            raise ConfigError(f"lr={self.lr!r}; use a positive learning rate such as 5e-4")
+        if len(self.betas) != 2 or not all(0.0 <= b < 1.0 for b in self.betas):
+            raise ConfigError(f"betas={self.betas!r}; give two numbers in [0, 1), e.g. (0.9, 0.999)")
+        _check_int("window", self.window, 1)
+        _check_optional_int("stride", self.stride, 1)
+        if not isinstance(self.val_fraction, (int, float)) or not 0.0 < self.val_fraction < 1.0:
+            raise ConfigError(
+                f"val_fraction={self.val_fraction!r}; use a share strictly between 0 and 1, e.g. 0.1"
+            )
+        _check_int("num_workers", self.num_workers, 0)
+        if self.device not in DEVICES:
+            raise ConfigError(f"device={self.device!r}; allowed devices: {', '.join(DEVICES)}")
+        _check_int("devices", self.devices, 1)
+        if self.precision not in PRECISIONS:
+            raise ConfigError(
+                f"precision={self.precision!r}; allowed precisions: {', '.join(PRECISIONS)}"
+            )
+        _check_optional_int("limit_train_batches", self.limit_train_batches, 1)
+        _check_optional_int("limit_val_batches", self.limit_val_batches, 1)
+        _check_optional_int("threads", self.threads, 1)
+        if self.deterministic not in (True, False, "warn"):
+            raise ConfigError(f"deterministic={self.deterministic!r}; use True, False or 'warn'")
+        _check_int("log_every_n_steps", self.log_every_n_steps, 1)
+        try:
+            json.dumps(self.model_overrides, allow_nan=False)
+        except (TypeError, ValueError) as err:
+            raise ConfigError(
+                f"model_overrides={self.model_overrides!r} must hold JSON values (numbers, "
+                f"strings, lists): {err}"
+            ) from err
+
+    @property
+    def data_path(self) -> Path:
+        """The dataset folder as a ``Path``."""
+        return Path(self.data)
+
+    def replace(self, **changes: Any) -> TrainConfig:
+        """Return a copy with ``changes`` applied (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able dict; ``TrainConfig.from_dict(c.to_dict()) == c``."""
+        d = dataclasses.asdict(self)
+        d["betas"] = list(self.betas)
+        d["model_overrides"] = dict(self.model_overrides)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> TrainConfig:
+        """Build from :meth:`to_dict` output; unknown keys raise ``ConfigError``."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - names)
+        if unknown:
+            raise ConfigError(f"unknown TrainConfig keys {unknown}; known keys: {sorted(names)}")
+        kwargs = dict(d)
+        if "betas" in kwargs:
+            kwargs["betas"] = tuple(kwargs["betas"])
+        return cls(**kwargs)
+
+    def resume_key(self) -> dict[str, Any]:
+        """The settings a resumed run must share with the run it continues.
+
+        Epoch count, batch limits, workers, device, threads and display settings may change
+        between an interrupted run and its continuation; everything that shapes the numbers
+        may not.
+        """
+        free = {"epochs", "limit_train_batches", "limit_val_batches", "num_workers", "out",
+                "device", "devices", "threads", "progress_bar", "log_every_n_steps", "data"}
+        return {k: v for k, v in self.to_dict().items() if k not in free}
