@@ -1,1 +1,35 @@
-"""causalnav.models"""
+"""causalnav.models: the conv head, the single-step cells, one sequence runner, the registry.
+
+``build_model(name, image_size=128, **overrides) -> Policy``; ``MODEL_NAMES`` lists the names.
+"""
+
+from causalnav.models import cells as _cells  # noqa: F401  (registers the heads)
+from causalnav.models.config import ModelConfig
+from causalnav.models.conv_head import ConvHead, conv_output_shape
+from causalnav.models.policy import Policy, build_model
+from causalnav.models.registry import get_head, model_names, register_model
+from causalnav.models.runner import Cell, SequenceRunner
+
+MODEL_NAMES: tuple[str, ...] = model_names()
+
+__all__ = [
+    "MODEL_NAMES",
+    "Cell",
+    "ConvHead",
+    "ModelConfig",
+    "Policy",
+    "SequenceRunner",
+    "build_model",
+    "conv_output_shape",
+    "get_head",
+    "model_from_config",
+    "model_names",
+    "register_model",
+]
+
+
+def model_from_config(config: "ModelConfig | dict") -> Policy:
+    """Rebuild a policy (fresh weights) from a ModelConfig or its ``to_dict()``."""
+    if isinstance(config, dict):
+        config = ModelConfig.from_dict(config)
+    return Policy(config)
