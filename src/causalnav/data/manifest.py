@@ -1,0 +1,206 @@
+"""The dataset-level ``manifest.json``: dataset config, episode list with split, code version.
+
+The manifest is written atomically (write ``manifest.json.tmp``, then ``os.replace``) and holds
+nothing that depends on timing or on the number of workers, so two runs of the same collection
+write the same bytes. Layout::
+
+    {
+      "format": "causalnav-dataset", "format_version": 1,
+      "code_version": "0.1.0+g...",
+      "config": {...},                 # dataset config (task, world, weather, image size, seed, ...)
+      "requested_episodes": 200,
+      "image_size": [128, 128] | null, # (H, W) of every image in the store
+      "split": {"val_fraction": 0.2, "seed": 0},
+      "episodes": [{"slot": 0, "name": "000000", "seed": 123, "attempt": 0, "length": 412,
+                    "split": "train", "checksum": "sha256:..."}, ...]
+    }
+
+Splits are by episode and seeded: the ``requested_episodes`` slots are permuted with
+``numpy.random.default_rng([seed, SPLIT_STREAM])`` and the first ``round(n * val_fraction)``
+(at least 1 when ``0 < val_fraction`` and ``n >= 2``) are validation, so a slot's split does not
+depend on the order in which episodes finish.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from causalnav.errors import ConfigError, DataError
+
+MANIFEST_NAME = "manifest.json"
+FORMAT = "causalnav-dataset"
+FORMAT_VERSION = 1
+SPLITS = ("train", "val")
+#: Sub-stream id of the split permutation (``default_rng([seed, SPLIT_STREAM])``).
+SPLIT_STREAM = 0x5B11
+
+
+@dataclass(frozen=True)
+class EpisodeEntry:
+    """One stored episode as listed in the manifest.
+
+    ``slot``: index 0..requested-1; ``name``: group name under ``episodes/`` (zero-padded slot);
+    ``seed``: the episode seed it was flown with; ``attempt``: which attempt filled the slot;
+    ``length``: records T; ``split``: ``"train"`` or ``"val"``; ``checksum``: ``"sha256:<hex>"``
+    over all arrays (see :func:`causalnav.data.store.episode_checksum`).
+    """
+
+    slot: int
+    name: str
+    seed: int
+    attempt: int
+    length: int
+    split: str
+    checksum: str
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able form."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> EpisodeEntry:
+        """Inverse of :meth:`to_dict`; raises ``DataError`` on missing keys."""
+        try:
+            return cls(
+                slot=int(d["slot"]), name=str(d["name"]), seed=int(d["seed"]),
+                attempt=int(d["attempt"]), length=int(d["length"]), split=str(d["split"]),
+                checksum=str(d["checksum"]),
+            )
+        except (KeyError, TypeError, ValueError) as err:
+            raise DataError(f"manifest episode entry {d!r} is malformed ({err})") from err
+
+
+def slot_name(slot: int) -> str:
+    """Group name of a slot: ``000042``."""
+    return f"{slot:06d}"
+
+
+def validate_split_settings(val_fraction: float) -> None:
+    """Raise ``ConfigError`` unless ``0 <= val_fraction < 1``."""
+    if not isinstance(val_fraction, (int, float)) or not 0.0 <= float(val_fraction) < 1.0:
+        raise ConfigError(f"val_fraction={val_fraction!r}; use a number in [0, 1), e.g. 0.2")
+
+
+def assign_splits(n_slots: int, val_fraction: float, seed: int) -> list[str]:
+    """Split of each slot 0..n_slots-1 (``"train"``/``"val"``), seeded, by episode.
+
+    ``n_val = round(n_slots * val_fraction)``, at least 1 when ``val_fraction > 0`` and
+    ``n_slots >= 2``, and at most ``n_slots - 1`` so training always has an episode.
+    """
+    validate_split_settings(val_fraction)
+    if n_slots <= 0:
+        return []
+    n_val = round(n_slots * val_fraction)
+    if val_fraction > 0 and n_slots >= 2:
+        n_val = min(max(n_val, 1), n_slots - 1)
+    order = np.random.default_rng([int(seed), SPLIT_STREAM]).permutation(n_slots)
+    splits = ["train"] * n_slots
+    for slot in order[:n_val]:
+        splits[int(slot)] = "val"
+    return splits
+
+
+@dataclass
+class Manifest:
+    """In-memory manifest. ``episodes`` maps slot -> entry."""
+
+    config: dict[str, Any]
+    requested_episodes: int
+    val_fraction: float
+    split_seed: int
+    code_version: str
+    image_size: tuple[int, int] | None = None
+    episodes: dict[int, EpisodeEntry] | None = None
+
+    def __post_init__(self) -> None:
+        if self.episodes is None:
+            self.episodes = {}
+        validate_split_settings(self.val_fraction)
+        if self.requested_episodes < 1:
+            raise ConfigError(
+                f"requested_episodes={self.requested_episodes}; ask for at least 1 episode"
+            )
+
+    def split_of(self, slot: int) -> str:
+        """The split a slot belongs to (from the seeded permutation)."""
+        return assign_splits(self.requested_episodes, self.val_fraction, self.split_seed)[slot]
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able form; episodes sorted by slot."""
+        assert self.episodes is not None
+        return {
+            "format": FORMAT,
+            "format_version": FORMAT_VERSION,
+            "code_version": self.code_version,
+            "config": self.config,
+            "requested_episodes": self.requested_episodes,
+            "image_size": list(self.image_size) if self.image_size else None,
+            "split": {"val_fraction": self.val_fraction, "seed": self.split_seed},
+            "episodes": [self.episodes[k].to_dict() for k in sorted(self.episodes)],
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any], source: Path) -> Manifest:
+        """Parse; raises ``DataError`` naming ``source`` when it is not a causalnav manifest."""
+        if not isinstance(d, dict) or d.get("format") != FORMAT:
+            raise DataError(
+                f"{source} is not a causalnav dataset manifest (no \"format\": \"{FORMAT}\"); "
+                "point to a folder written by `causalnav collect`"
+            )
+        if d.get("format_version") != FORMAT_VERSION:
+            raise DataError(
+                f"{source} has format_version {d.get('format_version')!r}; this code reads "
+                f"version {FORMAT_VERSION}: re-collect the dataset or use a matching causalnav"
+            )
+        try:
+            entries = [EpisodeEntry.from_dict(e) for e in d["episodes"]]
+            size = d["image_size"]
+            return cls(
+                config=dict(d["config"]),
+                requested_episodes=int(d["requested_episodes"]),
+                val_fraction=float(d["split"]["val_fraction"]),
+                split_seed=int(d["split"]["seed"]),
+                code_version=str(d["code_version"]),
+                image_size=(int(size[0]), int(size[1])) if size else None,
+                episodes={e.slot: e for e in entries},
+            )
+        except (KeyError, TypeError, ValueError) as err:
+            raise DataError(f"{source} is a malformed causalnav manifest ({err!r})") from err
+
+
+def manifest_path(root: Path) -> Path:
+    """``root / manifest.json``."""
+    return Path(root) / MANIFEST_NAME
+
+
+def read_manifest(root: Path) -> Manifest:
+    """Read ``root/manifest.json``; ``DataError`` when missing, unreadable or foreign."""
+    path = manifest_path(root)
+    if not path.is_file():
+        raise DataError(
+            f"{root} is not a causalnav dataset: it has no {MANIFEST_NAME}; "
+            "point to a folder written by `causalnav collect`"
+        )
+    try:
+        raw = json.loads(path.read_text())
+    except (OSError, ValueError) as err:
+        raise DataError(f"{path} cannot be read as JSON ({err}); the dataset is corrupt") from err
+    return Manifest.from_dict(raw, path)
+
+
+def write_manifest(root: Path, manifest: Manifest) -> None:
+    """Write atomically: ``manifest.json.tmp`` then ``os.replace`` (a reader never sees half a file)."""
+    path = manifest_path(root)
+    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
+    text = json.dumps(manifest.to_dict(), indent=1, sort_keys=True, allow_nan=False) + "\n"
+    with open(tmp, "w") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
