@@ -1,0 +1,62 @@
+"""Training labels: the direction of the next displacement in the drone's heading frame.
+
+For record i, ``d_i = p(i+1) - p(i)`` (world frame, metres) is rotated by ``-yaw(i)`` about the
+world z axis (the heading frame: x forward, y left, z up; roll and pitch are ignored) and scaled
+to unit length. Records whose displacement is shorter than ``eps`` (the drone hovers) carry the
+previous label; leading zero-length records take the first valid label. An episode in which the
+drone never moves has no labels (``None``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Displacements shorter than this (metres per record) count as zero-length.
+ZERO_DISPLACEMENT_M = 1e-6
+
+
+def yaw_from_quaternion(quaternion: np.ndarray) -> np.ndarray:
+    """Yaw (rad, about world z) of body->world quaternions ``(..., 4)`` in w x y z order."""
+    w, x, y, z = np.moveaxis(np.asarray(quaternion, dtype=np.float64), -1, 0)
+    return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def world_to_heading(vectors: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    """Rotate world-frame ``vectors (N, 3)`` into the heading frames of ``yaw (N,)`` radians."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    x, y, z = vectors[:, 0], vectors[:, 1], vectors[:, 2]
+    return np.stack([c * x + s * y, -s * x + c * y, z], axis=1)
+
+
+def heading_to_world(vectors: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`world_to_heading`: heading-frame ``(N, 3)`` -> world frame."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    x, y, z = vectors[:, 0], vectors[:, 1], vectors[:, 2]
+    return np.stack([c * x - s * y, s * x + c * y, z], axis=1)
+
+
+def direction_labels(
+    position: np.ndarray, quaternion: np.ndarray, eps: float = ZERO_DISPLACEMENT_M
+) -> np.ndarray | None:
+    """Labels ``float32 (T-1, 3)`` for an episode with ``position (T, 3)`` and ``quaternion (T, 4)``.
+
+    Label i is the unit vector of ``p(i+1) - p(i)`` in the heading frame at record i; zero-length
+    displacements carry the previous label (see the module docstring). Returns ``None`` when no
+    displacement is longer than ``eps`` (or T < 2).
+    """
+    position = np.asarray(position, dtype=np.float64)
+    if position.shape[0] < 2:
+        return None
+    disp = np.diff(position, axis=0)
+    local = world_to_heading(disp, yaw_from_quaternion(quaternion[:-1]))
+    norm = np.linalg.norm(local, axis=1)
+    valid = norm > eps
+    if not valid.any():
+        return None
+    unit = np.zeros_like(local)
+    unit[valid] = local[valid] / norm[valid, None]
+    # forward-fill: index of the last valid record at or before i; leading ones take the first
+    idx = np.where(valid, np.arange(len(valid)), -1)
+    idx = np.maximum.accumulate(idx)
+    idx[idx < 0] = int(np.argmax(valid))
+    return unit[idx].astype(np.float32)
