@@ -1,0 +1,157 @@
+"""Trees, shrubs, ferns, rocks and logs: one visible object plus its hidden primitives each.
+
+Every builder takes a generator, a ground position ``(x, y)`` in metres and an
+:class:`ObstacleList` to which it appends the primitives that stand in for it in collisions
+and ray casts (group 3), and returns a :class:`SceneObject` whose meshes are in world frame.
+Visual and hidden shapes are kept close: trunks are cylinders of the base radius, conical
+crown layers are cylinders of ~70 % of the layer radius, blob crowns and shrubs are ellipsoids.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from causalnav.worlds import geometry as geo
+from causalnav.worlds.obstacles import CYLINDER, ELLIPSOID, ObstacleList
+from causalnav.worlds.world import SceneObject
+
+Rng = np.random.Generator
+
+
+def _uv(rng: Rng) -> tuple[float, float]:
+    """A random texture offset, so objects of one material get different tints."""
+    return (float(rng.random()), float(rng.random()))
+
+
+def _trunk(rng: Rng, x: float, y: float, radius: float, height: float, material: str,
+           obstacles: ObstacleList, sides: int = 8, flare: bool = False) -> list[tuple[str, geo.MeshPart]]:
+    parts = [(material, geo.frustum([x, y, 0.0], radius, radius * 0.35, height, sides,
+                                    uv_offset=_uv(rng), uv_scale=0.6))]
+    obstacles.add(CYLINDER, [x, y, height / 2.0], [radius, height / 2.0], "trunk")
+    if flare:
+        fh = min(1.5, 0.1 * height)
+        parts.append((material, geo.frustum([x, y, 0.0], radius * 1.35, radius, fh, sides,
+                                            uv_offset=_uv(rng), uv_scale=0.6)))
+        obstacles.add(CYLINDER, [x, y, fh / 2.0], [radius * 1.35, fh / 2.0], "trunk")
+    return parts
+
+
+def _cone_layers(rng: Rng, x: float, y: float, z0: float, z1: float, r_max: float, layers: int,
+                 material: str, obstacles: ObstacleList, sides: int = 9) -> list[tuple[str, geo.MeshPart]]:
+    """Stacked cones from ``z0`` to ``z1``, radius shrinking with height (a conifer crown)."""
+    parts = []
+    span = z1 - z0
+    step = span / layers
+    for k in range(layers):
+        zb = z0 + k * step
+        frac = 1.0 - k / layers
+        r = max(0.5, r_max * (0.3 + 0.7 * frac) * rng.uniform(0.85, 1.1))
+        h = min(step * 2.2, z1 - zb)
+        cone = geo.frustum([x + rng.normal(0, 0.08 * r), y + rng.normal(0, 0.08 * r), zb], r, 0.0,
+                           h, sides, uv_offset=_uv(rng), uv_scale=0.4)
+        parts.append((material, cone))
+        ch = 0.55 * h  # the lower, wide part of the cone
+        obstacles.add(CYLINDER, [x, y, zb + ch / 2.0], [0.72 * r, ch / 2.0], "crown")
+    return parts
+
+
+def redwood(rng: Rng, x: float, y: float, obstacles: ObstacleList, scale: float = 1.0) -> SceneObject:
+    """A tall redwood: 22-40 m, thick reddish trunk with flare, narrow layered crown high up."""
+    h = rng.uniform(22.0, 40.0) * scale
+    r = rng.uniform(0.45, 1.05) * np.sqrt(scale)
+    parts = _trunk(rng, x, y, r, h * 0.92, "redwood_bark", obstacles, sides=10, flare=True)
+    z0 = h * rng.uniform(0.35, 0.55)
+    parts += _cone_layers(rng, x, y, z0, h, rng.uniform(2.5, 4.5), int(rng.integers(4, 8)),
+                          "conifer", obstacles)
+    return SceneObject("redwood", tuple(parts))
+
+
+def fir(rng: Rng, x: float, y: float, obstacles: ObstacleList) -> SceneObject:
+    """A fir/spruce: 10-24 m, slim trunk, conical crown from 3-6 m up."""
+    h = rng.uniform(10.0, 24.0)
+    r = rng.uniform(0.22, 0.45)
+    parts = _trunk(rng, x, y, r, h * 0.9, "bark", obstacles, sides=7)
+    z0 = rng.uniform(3.2, 6.0)
+    parts += _cone_layers(rng, x, y, z0, h, rng.uniform(1.6, 3.0), int(rng.integers(4, 7)),
+                          "conifer", obstacles, sides=8)
+    return SceneObject("fir", tuple(parts))
+
+
+def broadleaf(rng: Rng, x: float, y: float, obstacles: ObstacleList, red: bool = False,
+              height: tuple[float, float] = (8.0, 18.0)) -> SceneObject:
+    """A deciduous tree: 8-18 m, a crown of 2-4 lumpy blobs starting >= 3.5 m up.
+
+    ``red`` gives it autumn-red leaves (a distractor).
+    """
+    h = rng.uniform(*height)
+    r = rng.uniform(0.18, 0.4)
+    parts = _trunk(rng, x, y, r, h * 0.7, "bark", obstacles, sides=7)
+    material = "red_leaves" if red else "leaves"
+    n_blobs = int(rng.integers(2, 5))
+    crown_r = rng.uniform(2.0, 4.0)
+    for _ in range(n_blobs):
+        rz = rng.uniform(1.4, 2.8)
+        rx, ry = crown_r * rng.uniform(0.6, 1.0), crown_r * rng.uniform(0.6, 1.0)
+        cz = max(3.5 + rz, h - rz * rng.uniform(0.9, 1.6))
+        off = rng.normal(0.0, 0.35 * crown_r, 2)
+        c = [x + off[0], y + off[1], cz]
+        parts.append((material, geo.blob(c, [rx, ry, rz], rng, lon=8, lat=5, jitter=0.15,
+                                         uv_offset=_uv(rng))))
+        obstacles.add(ELLIPSOID, c, [rx * 0.92, ry * 0.92, rz * 0.92], "crown")
+    return SceneObject("broadleaf", tuple(parts))
+
+
+def shrub(rng: Rng, x: float, y: float, obstacles: ObstacleList, material: str = "leaves",
+          max_height: float = 1.2) -> SceneObject:
+    """A low shrub of 1-3 blobs, at most ``max_height`` metres tall."""
+    parts = []
+    for _ in range(int(rng.integers(1, 4))):
+        rz = rng.uniform(0.3, max_height / 2.0)
+        rx, ry = rng.uniform(0.4, 1.2), rng.uniform(0.4, 1.2)
+        off = rng.normal(0.0, 0.4, 2)
+        c = [x + off[0], y + off[1], rz * 0.9]
+        parts.append((material, geo.blob(c, [rx, ry, rz], rng, lon=7, lat=4, jitter=0.2,
+                                         uv_offset=_uv(rng))))
+        obstacles.add(ELLIPSOID, c, [rx * 0.9, ry * 0.9, rz * 0.9], "bush")
+    return SceneObject("shrub", tuple(parts))
+
+
+def fern(rng: Rng, x: float, y: float, obstacles: ObstacleList) -> SceneObject:
+    """A fern: arching fronds 0.5-1.2 m long, 0.3-0.7 m tall."""
+    r = rng.uniform(0.5, 1.2)
+    h = rng.uniform(0.3, 0.7)
+    part = geo.fan([x, y, 0.0], r, h, rng, fronds=int(rng.integers(5, 9)), uv_offset=_uv(rng))
+    obstacles.add(ELLIPSOID, [x, y, h * 0.5], [0.75 * r, 0.75 * r, h * 0.55], "fern")
+    return SceneObject("fern", (("leaves", part),))
+
+
+def rock(rng: Rng, x: float, y: float, obstacles: ObstacleList, red: bool = False) -> SceneObject:
+    """A boulder, 0.4-2 m across, partly sunk into the ground; ``red`` = red sandstone."""
+    rx = rng.uniform(0.4, 2.0)
+    radii = [rx, rx * rng.uniform(0.6, 1.0), rx * rng.uniform(0.4, 0.8)]
+    c = [x, y, radii[2] * rng.uniform(0.2, 0.6)]
+    rot = geo.rotation_z(rng.uniform(0, 2 * np.pi))
+    part = geo.blob(c, radii, rng, lon=7, lat=5, jitter=0.25, uv_offset=_uv(rng), rot=rot)
+    obstacles.add(ELLIPSOID, c, np.asarray(radii) * 0.9, "rock", quat=geo.matrix_to_quat(rot))
+    return SceneObject("rock", (("red_rock" if red else "rock", part),))
+
+
+def log(rng: Rng, x: float, y: float, obstacles: ObstacleList, material: str = "bark") -> SceneObject:
+    """A fallen log lying on the ground, 3-9 m long, 0.25-0.5 m radius, random heading."""
+    r = rng.uniform(0.25, 0.5)
+    length = rng.uniform(3.0, 9.0)
+    rot = geo.rotation_zy(rng.uniform(0, 2 * np.pi), np.pi / 2)
+    axis = rot[:, 2]
+    start = np.array([x, y, r]) - axis * length / 2.0
+    part = geo.frustum(start, r, r * 0.85, length, 8, rot=rot, uv_offset=_uv(rng), caps=True)
+    obstacles.add(CYLINDER, [x, y, r], [r, length / 2.0], "log", quat=geo.matrix_to_quat(rot))
+    return SceneObject("log", ((material, part),))
+
+
+def stump(rng: Rng, x: float, y: float, obstacles: ObstacleList) -> SceneObject:
+    """A cut stump, 0.3-1 m tall."""
+    r = rng.uniform(0.3, 0.8)
+    h = rng.uniform(0.3, 1.0)
+    part = geo.frustum([x, y, 0.0], r * 1.1, r, h, 9, uv_offset=_uv(rng), caps=True)
+    obstacles.add(CYLINDER, [x, y, h / 2.0], [r * 1.1, h / 2.0], "stump")
+    return SceneObject("stump", (("redwood_bark", part),))

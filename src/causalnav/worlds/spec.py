@@ -1,0 +1,83 @@
+"""`WorldSpec`: everything that determines a procedural world (kind, seed, size, density).
+
+The same spec always builds the same world, byte for byte. Specs are stored in datasets
+through :meth:`WorldSpec.to_dict` / :meth:`WorldSpec.from_dict`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+from causalnav.errors import ConfigError, unknown_name
+
+MIN_SIZE = 120.0
+MAX_SIZE = 1000.0
+MAX_DENSITY = 3.0
+TEXTURE_SIZES = (64, 128, 256, 512)
+
+
+@dataclass(frozen=True)
+class WorldSpec:
+    """A procedural world.
+
+    Attributes:
+        kind: registered world kind (see ``causalnav.worlds.WORLD_KINDS``), e.g. ``"forest"``.
+        seed: non-negative integer; every random choice of the world derives from it.
+        size: side of the square world in metres (``>= 120``); the world spans
+            ``[-size/2, size/2]`` in x and y.
+        density: multiplier on the number of obstacles per square metre, in ``(0, 3]``
+            (1 = the default look; lower for easier flights).
+        texture_size: side of every procedural texture in pixels (64, 128, 256 or 512).
+    """
+
+    kind: str
+    seed: int
+    size: float = 140.0
+    density: float = 1.0
+    texture_size: int = 256
+
+    def __post_init__(self) -> None:
+        from causalnav.worlds.registry import WORLD_KINDS
+
+        if self.kind not in WORLD_KINDS:
+            raise unknown_name("world kind", self.kind, WORLD_KINDS)
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int):
+            raise ConfigError(f"world seed must be an int, got {self.seed!r}")
+        if not 0 <= self.seed < 2**63:
+            raise ConfigError(f"world seed must be in [0, 2**63), got {self.seed}")
+        if not _is_number(self.size) or not MIN_SIZE <= self.size <= MAX_SIZE:
+            raise ConfigError(
+                f"world size must be a number of metres in [{MIN_SIZE:g}, {MAX_SIZE:g}], "
+                f"got {self.size!r}; use at least {MIN_SIZE:g} m"
+            )
+        if not _is_number(self.density) or not 0.0 < self.density <= MAX_DENSITY:
+            raise ConfigError(
+                f"world density must be in (0, {MAX_DENSITY:g}] (1 = default), got {self.density!r}"
+            )
+        if self.texture_size not in TEXTURE_SIZES:
+            raise ConfigError(
+                f"texture_size must be one of {TEXTURE_SIZES}, got {self.texture_size!r}"
+            )
+        object.__setattr__(self, "size", float(self.size))
+        object.__setattr__(self, "density", float(self.density))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able dict; ``WorldSpec.from_dict(spec.to_dict()) == spec``."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> WorldSpec:
+        """Inverse of :meth:`to_dict`; unknown keys raise ``ConfigError``."""
+        known = {f.name for f in fields(cls)}
+        extra = sorted(set(d) - known)
+        if extra:
+            raise ConfigError(f"unknown WorldSpec field(s) {extra}; known: {sorted(known)}")
+        if "kind" not in d or "seed" not in d:
+            raise ConfigError(f"a WorldSpec dict needs 'kind' and 'seed', got keys {sorted(d)}")
+        return cls(**d)
+
+
+def _is_number(x: object) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
