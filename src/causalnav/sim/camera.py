@@ -1,0 +1,168 @@
+"""The forward camera: RGB and metric depth from one render pass, segmentation on request.
+
+`CameraRenderer` owns an offscreen OpenGL context (EGL/OSMesa, chosen by ``MUJOCO_GL``), a
+`mujoco.MjrContext` and a `mujoco.MjvScene`, and reuses its buffers between frames. Geom groups 3
+(hidden primitives) and 4 (drone collision box) are not drawn; anti-aliasing and shadows are off, so
+the same state gives the same frame, bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from mujoco.gl_context import GLContext  # type: ignore[attr-defined]
+
+from causalnav.errors import ConfigError
+
+
+def validate_image_size(size: object) -> int:
+    """Return `size` as an int if it is a positive even number of pixels, else raise `ConfigError`."""
+    if isinstance(size, bool) or not isinstance(size, int | np.integer) or size <= 0 or size % 2:
+        raise ConfigError(f"image_size={size!r} must be a positive even integer number of pixels (e.g. 64, 128, 256)")
+    if size > 2048:
+        raise ConfigError(f"image_size={size!r} is larger than the 2048 px the offscreen buffer allows")
+    return int(size)
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One camera frame.
+
+    Attributes:
+        rgb: uint8 (H, W, 3).
+        depth: float32 (H, W), distance along the optical axis in m.
+        seg: int32 (H, W) geom id per pixel (-1 for sky), or None when not asked for.
+    """
+
+    rgb: np.ndarray
+    depth: np.ndarray
+    seg: np.ndarray | None = None
+
+
+class CameraRenderer:
+    """Offscreen renderer of one model camera at a square resolution.
+
+    Args:
+        model: compiled model; `model.vis.global_.offwidth/offheight` must be >= `size`.
+        size: image side in px (positive, even).
+        camera_id: id of the fixed camera to render.
+        hidden_groups: geom groups not drawn.
+    """
+
+    def __init__(self, model: mujoco.MjModel, size: int, camera_id: int, hidden_groups: tuple[int, ...] = (3, 4)) -> None:
+        self.size = validate_image_size(size)
+        if model.vis.global_.offwidth < size or model.vis.global_.offheight < size:
+            raise ConfigError(
+                f"image_size={size} exceeds the model's offscreen buffer "
+                f"{model.vis.global_.offwidth}x{model.vis.global_.offheight}; build the scene with this size"
+            )
+        self.model = model
+        self.camera = mujoco.MjvCamera()
+        self.camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        self.camera.fixedcamid = camera_id
+        self.option = mujoco.MjvOption()
+        for group in hidden_groups:
+            self.option.geomgroup[group] = 0
+        self._gl: GLContext | None = GLContext(size, size)
+        self._gl.make_current()
+        self._ctx: mujoco.MjrContext | None = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._ctx)
+        self._scene = mujoco.MjvScene(model, maxgeom=max(1000, 2 * model.ngeom))
+        self._rect = mujoco.MjrRect(0, 0, size, size)
+        self._rgb = np.zeros((size, size, 3), np.uint8)
+        self._zbuf = np.zeros((size, size), np.float32)
+        self._seg_rgb = np.zeros((size, size, 3), np.uint8)
+        extent = float(model.stat.extent)
+        near, far = float(model.vis.map.znear) * extent, float(model.vis.map.zfar) * extent
+        # MuJoCo 4 renders with reversed Z: depth_m = dc / (zbuf + c)
+        self._depth_c = 0.5 * (far + near) / (far - near) - 0.5
+        self._depth_dc = far * near / (far - near)
+        self.near, self.far = near, far
+
+    @property
+    def closed(self) -> bool:
+        """True once `close` ran."""
+        return self._ctx is None
+
+    def _draw(self, data: mujoco.MjData, segmentation: bool) -> None:
+        if self._ctx is None or self._gl is None:
+            raise RuntimeError("CameraRenderer used after close()")
+        self._gl.make_current()
+        mujoco.mjv_updateScene(self.model, data, self.option, None, self.camera, mujoco.mjtCatBit.mjCAT_ALL, self._scene)
+        flags = self._scene.flags
+        flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+        flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = int(segmentation)
+        flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = int(segmentation)
+        mujoco.mjr_render(self._rect, self._scene, self._ctx)
+
+    def render(self, data: mujoco.MjData, segmentation: bool = False) -> Frame:
+        """Render the camera for the state in `data` (after `mj_forward`/`mj_step`).
+
+        Returns a `Frame` with fresh arrays (the internal buffers are reused).
+        """
+        self._draw(data, segmentation=False)
+        mujoco.mjr_readPixels(self._rgb, self._zbuf, self._rect, self._ctx)
+        rgb = np.flipud(self._rgb).copy()
+        depth = (self._depth_dc / (np.flipud(self._zbuf) + self._depth_c)).astype(np.float32)
+        seg = self.render_segmentation(data) if segmentation else None
+        return Frame(rgb=rgb, depth=depth, seg=seg)
+
+    def render_rgb_into(self, data: mujoco.MjData, out: np.ndarray) -> np.ndarray:
+        """Render RGB only into `out` uint8 (H, W, 3) and return it (no depth conversion)."""
+        self._draw(data, segmentation=False)
+        mujoco.mjr_readPixels(self._rgb, None, self._rect, self._ctx)
+        out[...] = self._rgb[::-1]
+        return out
+
+    def render_segmentation(self, data: mujoco.MjData) -> np.ndarray:
+        """Second pass: int32 (H, W) geom id per pixel, -1 for background."""
+        self._draw(data, segmentation=True)
+        mujoco.mjr_readPixels(self._seg_rgb, None, self._rect, self._ctx)
+        ids = self._seg_rgb.astype(np.int32)
+        segid = ids[..., 0] | (ids[..., 1] << 8) | (ids[..., 2] << 16)
+        ngeom = self._scene.ngeom
+        lut = np.full(ngeom + 1, -1, np.int32)
+        geoms = self._scene.geoms
+        for i in range(ngeom):
+            g = geoms[i]
+            if g.segid >= 0 and g.objtype == mujoco.mjtObj.mjOBJ_GEOM:
+                lut[g.segid + 1] = g.objid
+        return np.flipud(lut[np.minimum(segid, ngeom)]).copy()
+
+    def intrinsics(self) -> np.ndarray:
+        """Pinhole matrix K (3, 3) in px for this camera (square pixels, principal point at the centre)."""
+        fovy = math.radians(float(self.model.cam_fovy[self.camera.fixedcamid]))
+        f = 0.5 * self.size / math.tan(0.5 * fovy)
+        c = 0.5 * self.size
+        return np.array([[f, 0.0, c], [0.0, f, c], [0.0, 0.0, 1.0]])
+
+    def project(self, data: mujoco.MjData, points: np.ndarray) -> np.ndarray:
+        """Project world points (N, 3) to pixel coordinates (N, 2) as (column u, row v); NaN behind the camera."""
+        cid = self.camera.fixedcamid
+        pos = data.cam_xpos[cid]
+        rot = data.cam_xmat[cid].reshape(3, 3)  # columns: camera x (right), y (up), z (backward)
+        local = (np.asarray(points, np.float64) - pos) @ rot
+        forward = -local[:, 2]
+        k = self.intrinsics()
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = k[0, 2] + k[0, 0] * local[:, 0] / forward
+            v = k[1, 2] - k[1, 1] * local[:, 1] / forward
+        uv = np.stack([u, v], axis=1)
+        uv[forward <= 0] = np.nan
+        return uv
+
+    def close(self) -> None:
+        """Free the OpenGL resources (idempotent)."""
+        if self._ctx is not None and self._gl is not None:
+            self._gl.make_current()
+            self._ctx.free()
+        self._ctx = None
+        if self._gl is not None:
+            self._gl.free()
+        self._gl = None
+
+    def __del__(self) -> None:
+        self.close()

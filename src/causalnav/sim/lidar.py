@@ -1,0 +1,109 @@
+"""Simulated lidar: one `mujoco.mj_multiRay` sweep from the drone, returning world-frame hit points.
+
+Rays hit only geom groups 0 (ground) and 3 (hidden collision/ray primitives) and never the drone
+body. The sensor is level (it turns with the drone's heading, not its roll and pitch). Weather never
+touches it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from causalnav.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class LidarConfig:
+    """Lidar geometry.
+
+    Attributes:
+        channels: number of elevation rings.
+        azimuth_steps: rays per ring, spread evenly over 360 degrees.
+        vertical_fov_deg: (lowest, highest) elevation in degrees.
+        max_range: range in m; farther surfaces are misses.
+        offset_z: sensor height above the drone's centre in m.
+    """
+
+    channels: int = 16
+    azimuth_steps: int = 360
+    vertical_fov_deg: tuple[float, float] = (-30.0, 30.0)
+    max_range: float = 45.0
+    offset_z: float = 0.1
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.channels, int) or self.channels < 1:
+            raise ConfigError(f"LidarConfig.channels={self.channels!r} must be a positive integer")
+        if not isinstance(self.azimuth_steps, int) or self.azimuth_steps < 1:
+            raise ConfigError(f"LidarConfig.azimuth_steps={self.azimuth_steps!r} must be a positive integer")
+        lo, hi = self.vertical_fov_deg
+        if not -90.0 <= lo <= hi <= 90.0:
+            raise ConfigError(
+                f"LidarConfig.vertical_fov_deg={self.vertical_fov_deg!r} must be (low, high) with -90 <= low <= high <= 90"
+            )
+        if self.channels > 1 and lo == hi:
+            raise ConfigError(f"LidarConfig.vertical_fov_deg={self.vertical_fov_deg!r} needs low < high for {self.channels} channels")
+        if not (math.isfinite(self.max_range) and self.max_range > 0):
+            raise ConfigError(f"LidarConfig.max_range={self.max_range!r} must be a positive number of metres")
+
+    @property
+    def n_rays(self) -> int:
+        """Rays per sweep."""
+        return self.channels * self.azimuth_steps
+
+    def directions(self) -> np.ndarray:
+        """Unit ray directions (channels * azimuth_steps, 3) in the level sensor frame (x forward, z up)."""
+        lo, hi = np.deg2rad(self.vertical_fov_deg)
+        elev = np.linspace(lo, hi, self.channels) if self.channels > 1 else np.array([0.5 * (lo + hi)])
+        azim = np.arange(self.azimuth_steps) * (2.0 * np.pi / self.azimuth_steps)
+        e, a = np.meshgrid(elev, azim, indexing="ij")
+        return np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)], axis=-1).reshape(-1, 3)
+
+
+#: `mj_multiRay` group mask: ground (0) and hidden primitives (3) only.
+LIDAR_GEOMGROUP = np.array([1, 0, 0, 1, 0, 0], np.uint8)
+
+
+class Lidar:
+    """One sweep = `config.n_rays` rays from the drone; buffers are reused between sweeps."""
+
+    def __init__(self, model: mujoco.MjModel, config: LidarConfig, exclude_body: int) -> None:
+        self.model = model
+        self.config = config
+        self.exclude_body = int(exclude_body)
+        self._local = config.directions()
+        self._vec = np.empty_like(self._local)
+        self._geomid = np.zeros(config.n_rays, np.int32)
+        self._dist = np.zeros(config.n_rays, np.float64)
+
+    def origin(self, data: mujoco.MjData) -> np.ndarray:
+        """Sensor position (3,) in world m."""
+        pos = data.xpos[self.exclude_body].copy()
+        pos[2] += self.config.offset_z
+        return pos
+
+    def world_directions(self, yaw: float) -> np.ndarray:
+        """Ray directions (n_rays, 3) in the world frame for heading `yaw` (rad)."""
+        c, s = math.cos(yaw), math.sin(yaw)
+        loc = self._local
+        self._vec[:, 0] = c * loc[:, 0] - s * loc[:, 1]
+        self._vec[:, 1] = s * loc[:, 0] + c * loc[:, 1]
+        self._vec[:, 2] = loc[:, 2]
+        return self._vec
+
+    def distances(self, data: mujoco.MjData, yaw: float) -> tuple[np.ndarray, np.ndarray]:
+        """Cast the sweep; return (distance (n_rays,) m with -1 for misses, geom id (n_rays,) with -1)."""
+        origin = self.origin(data)
+        vec = self.world_directions(yaw)
+        mujoco.mj_multiRay(self.model, data, origin, vec.reshape(-1), LIDAR_GEOMGROUP, 1, self.exclude_body,
+                           self._geomid, self._dist, None, self.config.n_rays, self.config.max_range)
+        return self._dist, self._geomid
+
+    def scan(self, data: mujoco.MjData, yaw: float) -> np.ndarray:
+        """World-frame hit points (M, 3) in m of one sweep, misses dropped (M <= n_rays)."""
+        dist, _ = self.distances(data, yaw)
+        hit = (dist >= 0.0) & (dist <= self.config.max_range)
+        return self.origin(data) + self._vec[hit] * dist[hit, None]
