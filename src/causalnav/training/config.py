@@ -51,9 +51,13 @@ class TrainConfig:
         lr: Adam learning rate (paper: 5e-4).
         betas: Adam betas (paper: (0.9, 0.999)).
         window: steps per training window (paper: 64); episodes need ``window + 1`` records.
-        stride: steps between the starts of consecutive training windows; ``None`` uses the
-            dataset's default.
-        val_fraction: share of episodes held out for validation when the dataset has no split.
+        stride: records between the starts of consecutive training windows; ``None`` uses the
+            dataset's default (1: every record starts a window).
+        val_stride: the same for validation windows; ``None`` uses ``window`` (each record is
+            validated once).
+        val_fraction: share of episodes held out for validation; ``None`` keeps the split stored
+            in the dataset (seeded, by episode).
+        in_memory: load the dataset's images into RAM once (small datasets; fastest).
         num_workers: DataLoader worker processes (0 loads in the main process, best on 2 cores).
         out: root folder of runs; the run goes to ``out/<task>-<world>/<model>/seed<k>/``.
         device: ``"auto"``, ``"cpu"``, ``"gpu"``/``"cuda"`` or ``"mps"``.
@@ -77,7 +81,9 @@ class TrainConfig:
     betas: tuple[float, float] = (0.9, 0.999)
     window: int = 64
     stride: int | None = None
-    val_fraction: float = 0.1
+    val_stride: int | None = None
+    val_fraction: float | None = None
+    in_memory: bool = False
     num_workers: int = 0
     out: str = "runs"
     device: str = "auto"
@@ -109,9 +115,13 @@ class TrainConfig:
             raise ConfigError(f"betas={self.betas!r}; give two numbers in [0, 1), e.g. (0.9, 0.999)")
         _check_int("window", self.window, 1)
         _check_optional_int("stride", self.stride, 1)
-        if not isinstance(self.val_fraction, (int, float)) or not 0.0 < self.val_fraction < 1.0:
+        _check_optional_int("val_stride", self.val_stride, 1)
+        if self.val_fraction is not None and (
+            not isinstance(self.val_fraction, (int, float)) or not 0.0 < self.val_fraction < 1.0
+        ):
             raise ConfigError(
-                f"val_fraction={self.val_fraction!r}; use a share strictly between 0 and 1, e.g. 0.1"
+                f"val_fraction={self.val_fraction!r}; use a share strictly between 0 and 1, "
+                "e.g. 0.2, or None to keep the dataset's split"
             )
         _check_int("num_workers", self.num_workers, 0)
         if self.device not in DEVICES:
@@ -171,5 +181,6 @@ class TrainConfig:
         may not.
         """
         free = {"epochs", "limit_train_batches", "limit_val_batches", "num_workers", "out",
-                "device", "devices", "threads", "progress_bar", "log_every_n_steps", "data"}
+                "device", "devices", "threads", "progress_bar", "log_every_n_steps", "data",
+                "in_memory"}
         return {k: v for k, v in self.to_dict().items() if k not in free}

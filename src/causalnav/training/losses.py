@@ -15,6 +15,28 @@ def valid_label_mask(labels: torch.Tensor) -> torch.Tensor:
     return torch.isfinite(norm) & (norm > ZERO_LABEL_NORM)
 
 
+def cosine_terms(
+    directions: torch.Tensor, labels: torch.Tensor, mask: torch.Tensor | None = None
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Sum of ``-cos(directions, labels)`` over the valid steps, and the number of valid steps.
+
+    Summing these over batches and dividing gives the exact mean over a whole data set. Shapes
+    and the meaning of ``mask`` as in :func:`cosine_loss`. Returns two scalar tensors.
+    """
+    if directions.shape != labels.shape or directions.shape[-1] != 3:
+        raise ValueError(
+            f"directions {tuple(directions.shape)} and labels {tuple(labels.shape)} must both be "
+            "(B, T, 3)"
+        )
+    valid = valid_label_mask(labels)
+    if mask is not None:
+        valid = valid & mask.to(torch.bool)
+    safe_labels = torch.where(valid.unsqueeze(-1), labels, torch.ones_like(labels))
+    cos = F.cosine_similarity(directions, safe_labels, dim=-1, eps=1e-8)
+    weights = valid.to(cos.dtype)
+    return -(cos * weights).sum(), weights.sum()
+
+
 def cosine_loss(
     directions: torch.Tensor, labels: torch.Tensor, mask: torch.Tensor | None = None
 ) -> torch.Tensor:
@@ -29,15 +51,5 @@ def cosine_loss(
     Returns:
         Scalar tensor; 0 when no step is valid (so it adds no gradient).
     """
-    if directions.shape != labels.shape or directions.shape[-1] != 3:
-        raise ValueError(
-            f"directions {tuple(directions.shape)} and labels {tuple(labels.shape)} must both be "
-            "(B, T, 3)"
-        )
-    valid = valid_label_mask(labels)
-    if mask is not None:
-        valid = valid & mask.to(torch.bool)
-    safe_labels = torch.where(valid.unsqueeze(-1), labels, torch.ones_like(labels))
-    cos = F.cosine_similarity(directions, safe_labels, dim=-1, eps=1e-8)
-    weights = valid.to(cos.dtype)
-    return -(cos * weights).sum() / weights.sum().clamp_min(1.0)
+    total, count = cosine_terms(directions, labels, mask)
+    return total / count.clamp_min(1.0)

@@ -1,0 +1,104 @@
+"""The human-readable files of a run folder: ``config.json``, ``metrics.csv``, ``summary.json``.
+
+They are rewritten from the module's history after every epoch, so they always agree with
+``last.ckpt`` (which carries the same history) and a resumed run rewrites them identically.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+import lightning.pytorch as pl
+from lightning.pytorch.trainer.states import TrainerFn
+
+from causalnav.training.module import UNTRAINED_EPOCH, PolicyModule
+
+CONFIG_FILE = "config.json"
+METRICS_FILE = "metrics.csv"
+SUMMARY_FILE = "summary.json"
+METRICS_COLUMNS = ("epoch", "train_loss", "val_loss", "train_windows", "val_windows",
+                   "train_seconds", "windows_per_s")
+
+
+def _json_number(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(f"{path.name}.tmp{os.getpid()}")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def write_config(run_dir: Path, data: dict[str, Any]) -> None:
+    """``config.json``: the training config, model config, dataset info and code version."""
+    _write_atomic(run_dir / CONFIG_FILE, json.dumps(data, indent=1, sort_keys=True) + "\n")
+
+
+def write_metrics(run_dir: Path, history: list[dict[str, Any]]) -> None:
+    """``metrics.csv``: one row per epoch (epoch -1 = the untrained model)."""
+    tmp = run_dir / f"{METRICS_FILE}.tmp{os.getpid()}"
+    with tmp.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=METRICS_COLUMNS, extrasaction="ignore")
+        writer.writeheader()
+        for entry in history:
+            writer.writerow({k: ("" if _json_number(v) is None else v) for k, v in entry.items()})
+    os.replace(tmp, run_dir / METRICS_FILE)
+
+
+def summarize(module: PolicyModule, epochs: int) -> dict[str, Any]:
+    """The run's summary from the module's history and metadata."""
+    meta, history = module.meta, module.history
+    untrained = next((h for h in history if h["epoch"] == UNTRAINED_EPOCH), None)
+    trained = [h for h in history if h["epoch"] != UNTRAINED_EPOCH]
+    best = min(trained, key=lambda h: h["val_loss"]) if trained else None
+    speeds = [h["windows_per_s"] for h in trained if math.isfinite(h["windows_per_s"])]
+    dataset = meta["dataset"]
+    summary = {
+        "task": dataset["task"], "world": dataset["world"], "model": meta["model"],
+        "seed": module.config.seed, "image_size": meta["image_size"],
+        "best_val_loss": best["val_loss"] if best else None,
+        "best_epoch": best["epoch"] if best else None,
+        "untrained_val_loss": untrained["val_loss"] if untrained else None,
+        "last_epoch": trained[-1]["epoch"] if trained else None,
+        "epochs": epochs,
+        "finished": bool(trained) and trained[-1]["epoch"] + 1 >= epochs,
+        "windows_per_s": sum(speeds) / len(speeds) if speeds else None,
+        "parameters": meta.get("parameters"),
+        "dataset_id": dataset["dataset_id"], "dataset_path": dataset["path"],
+        "code_version": meta["code_version"],
+    }
+    return {k: _json_number(v) for k, v in summary.items()}
+
+
+def write_summary(run_dir: Path, module: PolicyModule, epochs: int) -> dict[str, Any]:
+    """Write ``summary.json``; return it."""
+    summary = summarize(module, epochs)
+    _write_atomic(run_dir / SUMMARY_FILE, json.dumps(summary, indent=1, sort_keys=True) + "\n")
+    return summary
+
+
+class RunFilesWriter(pl.Callback):
+    """Rewrites ``metrics.csv`` and ``summary.json`` after the untrained check and each epoch."""
+
+    def __init__(self, run_dir: Path, epochs: int) -> None:
+        self.run_dir, self.epochs = run_dir, epochs
+
+    def _write(self, trainer: pl.Trainer, module: pl.LightningModule) -> None:
+        if trainer.is_global_zero and isinstance(module, PolicyModule):
+            write_metrics(self.run_dir, module.history)
+            write_summary(self.run_dir, module, self.epochs)
+
+    def on_validation_end(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
+        if trainer.state.fn != TrainerFn.FITTING:
+            self._write(trainer, pl_module)
+
+    def on_train_epoch_end(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
+        self._write(trainer, pl_module)

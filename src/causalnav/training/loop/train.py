@@ -1,0 +1,121 @@
+"""`train(TrainConfig) -> run folder`: one seeded, resumable training run with Lightning.
+
+The run folder is ``<out>/<task>-<world>/<model>/seed<k>/`` (task and world from the dataset's
+manifest) and holds ``best.ckpt``, ``last.ckpt``, ``config.json``, ``metrics.csv``,
+``summary.json`` and the TensorBoard (``tensorboard/``) and CSV (``logs/``) logs. Running the
+same config again with the same ``out`` resumes from ``last.ckpt``; a run resumed after an
+epoch ends with exactly the weights of an uninterrupted run.
+"""
+
+from __future__ import annotations
+
+import shutil
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import lightning.pytorch as pl
+import torch
+from lightning.pytorch.callbacks import ModelCheckpoint
+from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger
+
+from causalnav import code_version
+from causalnav.models import build_model
+from causalnav.models.registry import get_head
+from causalnav.training.checkpoints import LAST, check_resume, checkpoint_meta
+from causalnav.training.config import TrainConfig
+from causalnav.training.datamodule import DatasetInfo, WindowDataModule, read_dataset_info
+from causalnav.training.loop.run_files import RunFilesWriter, write_config, write_summary
+from causalnav.training.module import PolicyModule
+
+LOG_DIRS = ("tensorboard", "logs")
+
+
+def run_dir_for(config: TrainConfig, info: DatasetInfo) -> Path:
+    """``<out>/<task>-<world>/<model>/seed<k>``."""
+    return Path(config.out) / f"{info.task}-{info.world}" / config.model / f"seed{config.seed}"
+
+
+def _accelerator(device: str) -> str:
+    return "gpu" if device == "cuda" else device
+
+
+def _trainer(config: TrainConfig, run_dir: Path, callbacks: Sequence[pl.Callback]) -> pl.Trainer:
+    checkpoint = ModelCheckpoint(
+        dirpath=run_dir, filename="best", monitor="val_loss", mode="min", save_top_k=1,
+        save_last=True, enable_version_counter=False, auto_insert_metric_name=False,
+    )
+    loggers = [
+        TensorBoardLogger(save_dir=run_dir, name="tensorboard", version="", default_hp_metric=False),
+        CSVLogger(save_dir=run_dir, name="logs", version=""),
+    ]
+    return pl.Trainer(
+        accelerator=_accelerator(config.device), devices=config.devices,
+        strategy="ddp" if config.devices > 1 else "auto",
+        precision=config.precision,  # type: ignore[arg-type]
+        max_epochs=config.epochs, deterministic=config.deterministic,  # type: ignore[arg-type]
+        limit_train_batches=config.limit_train_batches or 1.0,
+        limit_val_batches=config.limit_val_batches or 1.0,
+        num_sanity_val_steps=0, log_every_n_steps=config.log_every_n_steps,
+        enable_progress_bar=config.progress_bar, enable_model_summary=False,
+        callbacks=[RunFilesWriter(run_dir, config.epochs), *callbacks, checkpoint],
+        logger=loggers, default_root_dir=run_dir,
+    )
+
+
+def train(config: TrainConfig, *, callbacks: Sequence[pl.Callback] = ()) -> Path:
+    """Train ``config.model`` on ``config.data``; return the run folder.
+
+    Resumes from the run folder's ``last.ckpt`` when there is one (``ConfigError`` when that
+    checkpoint belongs to another model, image size, dataset or setting). Before the first epoch
+    the untrained model is validated (epoch -1 in ``metrics.csv``). ``callbacks`` are extra
+    Lightning callbacks. Raises ``ConfigError`` for an unknown model, ``DataError`` for a path
+    that is not a dataset or whose episodes are shorter than ``window + 1`` records, and
+    :class:`~causalnav.training.module.NonFiniteLossError` when the loss stops being finite.
+    """
+    get_head(config.model)  # unknown model name -> ConfigError listing the known ones
+    info = read_dataset_info(config.data, config.val_fraction)
+    info.check_window(config.window)
+    run_dir = run_dir_for(config, info)
+    last = run_dir / LAST
+    resuming = last.is_file()
+
+    if config.threads is not None:
+        torch.set_num_threads(config.threads)
+    deterministic_before = (torch.are_deterministic_algorithms_enabled(),
+                            torch.is_deterministic_algorithms_warn_only_enabled())
+    pl.seed_everything(config.seed, workers=True, verbose=False)
+    policy = build_model(config.model, info.image_size, **config.model_overrides)
+    meta: dict[str, Any] = {
+        "model": config.model, "image_size": info.image_size,
+        "model_config": policy.config.to_dict(), "dataset": info.to_dict(),
+        "code_version": code_version(), "run_dir": str(run_dir),
+        "parameters": policy.num_parameters(),
+        "torch_version": torch.__version__, "lightning_version": pl.__version__,
+    }
+    if resuming:
+        check_resume(checkpoint_meta(last), {
+            "model": config.model, "image_size": info.image_size,
+            "model_config": meta["model_config"], "dataset_id": info.dataset_id,
+            "resume_key": config.resume_key(),
+        }, last)
+    else:
+        for name in LOG_DIRS:  # logs of an attempt that died before its first checkpoint
+            shutil.rmtree(run_dir / name, ignore_errors=True)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    write_config(run_dir, {"train": config.to_dict(), "model": meta["model_config"],
+                           "dataset": info.to_dict(), "code_version": meta["code_version"]})
+
+    module = PolicyModule(config, policy, meta)
+    datamodule = WindowDataModule(config, info)
+    trainer = _trainer(config, run_dir, callbacks)
+    try:
+        if not resuming:
+            trainer.validate(module, datamodule=datamodule, verbose=False)
+        trainer.fit(module, datamodule=datamodule, ckpt_path=str(last) if resuming else None)
+    finally:
+        torch.use_deterministic_algorithms(deterministic_before[0],
+                                           warn_only=deterministic_before[1])
+    if trainer.is_global_zero:
+        write_summary(run_dir, module, config.epochs)
+    return run_dir

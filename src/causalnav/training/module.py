@@ -1,0 +1,170 @@
+"""`PolicyModule`: the Lightning module that trains one :class:`~causalnav.models.Policy`.
+
+Training follows the paper: negative cosine similarity between the predicted and the expert's
+direction, Adam. The module keeps the per-epoch history (epoch -1 is the untrained model) and
+stores it, with the run's metadata, in every checkpoint under the key ``"causalnav"``.
+
+Randomness per epoch is re-derived from ``(seed, epoch)`` at the start of each training epoch
+(dropout) and in the sampler (shuffling), so a run resumed from ``last.ckpt`` after epoch k
+continues exactly like the uninterrupted run.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import lightning.pytorch as pl
+import numpy as np
+import torch
+from lightning.pytorch.trainer.states import TrainerFn
+
+from causalnav.errors import ConfigError
+from causalnav.models import Policy
+from causalnav.training.config import TrainConfig
+from causalnav.training.losses import cosine_terms
+
+#: Key of our metadata in a Lightning checkpoint dict.
+CKPT_KEY = "causalnav"
+#: ``epoch`` value of the history entry of the untrained model.
+UNTRAINED_EPOCH = -1
+#: Sub-stream ids of the per-epoch seeds.
+DROPOUT_STREAM = 1
+SHUFFLE_STREAM = 2
+
+
+def epoch_seed(seed: int, epoch: int, stream: int) -> int:
+    """A 63-bit seed for ``(seed, epoch, stream)``, independent of any global state."""
+    return int(np.random.SeedSequence([seed, epoch, stream]).generate_state(2, np.uint64)[0] >> 1)
+
+
+class NonFiniteLossError(ConfigError):
+    """The training loss became NaN or infinite; training stopped, the last good checkpoint stays."""
+
+
+class PolicyModule(pl.LightningModule):
+    """Lightning wrapper of a policy.
+
+    Args:
+        config: the run's settings (loss, optimizer, seed).
+        policy: the network, ``images (B, T, 3, H, W) -> directions (B, T, 3)``.
+        meta: JSON-able run metadata (model name and config, image size, dataset info, code
+            version, run folder) stored in each checkpoint beside the history.
+    """
+
+    def __init__(self, config: TrainConfig, policy: Policy, meta: dict[str, Any]) -> None:
+        super().__init__()
+        self.config = config
+        self.policy = policy
+        self.meta = dict(meta)
+        #: One dict per finished epoch: epoch, train_loss, val_loss, windows, seconds, ...
+        self.history: list[dict[str, Any]] = []
+        self._reset_train_totals()
+        self._reset_val_totals()
+        self._epoch_start = time.perf_counter()
+        self._train_seconds = 0.0
+
+    # -- forward and loss ------------------------------------------------------------------------
+
+    def forward(self, images: torch.Tensor) -> torch.Tensor:
+        """``images (B, T, 3, H, W)`` in [0, 1] -> ``directions (B, T, 3)``."""
+        directions, _ = self.policy(images)
+        return directions
+
+    def _terms(self, batch: tuple[torch.Tensor, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
+        images, labels = batch
+        directions = self(images)
+        return cosine_terms(directions.float(), labels.float())
+
+    def training_step(self, batch: tuple[torch.Tensor, torch.Tensor], batch_idx: int) -> torch.Tensor:
+        total, count = self._terms(batch)
+        loss = total / count.clamp_min(1.0)
+        if not torch.isfinite(loss):
+            self._stop_on_bad_loss(loss, batch_idx)
+        windows = batch[0].shape[0]
+        self._train_sum += float(total.detach())
+        self._train_count += float(count)
+        self._train_windows += windows
+        self.log("train_loss", loss, on_step=True, on_epoch=False, prog_bar=True, batch_size=windows)
+        return loss
+
+    def validation_step(self, batch: tuple[torch.Tensor, torch.Tensor], batch_idx: int) -> None:
+        total, count = self._terms(batch)
+        self._val_sum += float(total)
+        self._val_count += float(count)
+        self._val_windows += batch[0].shape[0]
+
+    def configure_optimizers(self) -> torch.optim.Optimizer:
+        return torch.optim.Adam(self.policy.parameters(), lr=self.config.lr, betas=self.config.betas)
+
+    def _stop_on_bad_loss(self, loss: torch.Tensor, batch_idx: int) -> None:
+        last = [h for h in self.history if h["epoch"] != UNTRAINED_EPOCH]
+        kept = (
+            f"the last good checkpoint is {self.meta.get('run_dir', '.')}/last.ckpt "
+            f"(after epoch {last[-1]['epoch']})" if last
+            else "no epoch had finished, so there is no checkpoint"
+        )
+        raise NonFiniteLossError(
+            f"training loss became {float(loss)} at epoch {self.current_epoch}, batch "
+            f"{batch_idx} (global step {self.global_step}); training stopped and {kept}. "
+            f"Lower the learning rate (lr={self.config.lr}), use precision '32-true' "
+            f"(now {self.config.precision!r}), or check the dataset for broken records"
+        )
+
+    # -- per-epoch bookkeeping -------------------------------------------------------------------
+
+    def _reset_train_totals(self) -> None:
+        self._train_sum, self._train_count, self._train_windows = 0.0, 0.0, 0
+
+    def _reset_val_totals(self) -> None:
+        self._val_sum, self._val_count, self._val_windows = 0.0, 0.0, 0
+
+    def on_train_epoch_start(self) -> None:
+        # Dropout's stream depends only on (seed, epoch): an interrupted run resumes identically.
+        torch.manual_seed(epoch_seed(self.config.seed, self.current_epoch, DROPOUT_STREAM))
+        self._reset_train_totals()
+        self._epoch_start = time.perf_counter()
+
+    def on_validation_epoch_start(self) -> None:
+        self._reset_val_totals()
+        if self._fitting:
+            self._train_seconds = time.perf_counter() - self._epoch_start
+
+    def on_validation_epoch_end(self) -> None:
+        if self.trainer.sanity_checking:
+            return
+        val_loss = self._val_sum / max(self._val_count, 1.0)
+        self.log("val_loss", val_loss, prog_bar=True, sync_dist=True)
+        if not self._fitting:  # trainer.validate() before fit: the untrained model
+            self._record({"epoch": UNTRAINED_EPOCH, "train_loss": math.nan, "val_loss": val_loss,
+                          "train_windows": 0, "val_windows": self._val_windows,
+                          "train_seconds": 0.0, "windows_per_s": math.nan})
+            return
+        train_loss = self._train_sum / max(self._train_count, 1.0)
+        seconds = self._train_seconds
+        self.log("train_loss_epoch", train_loss, sync_dist=True)
+        self._record({
+            "epoch": int(self.current_epoch), "train_loss": train_loss, "val_loss": val_loss,
+            "train_windows": self._train_windows, "val_windows": self._val_windows,
+            "train_seconds": seconds,
+            "windows_per_s": self._train_windows / seconds if seconds > 0 else math.nan,
+        })
+
+    @property
+    def _fitting(self) -> bool:
+        return self.trainer.state.fn == TrainerFn.FITTING
+
+    def _record(self, entry: dict[str, Any]) -> None:
+        self.history = [h for h in self.history if h["epoch"] != entry["epoch"]] + [entry]
+        self.history.sort(key=lambda h: h["epoch"])
+
+    # -- checkpoints -----------------------------------------------------------------------------
+
+    def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        checkpoint[CKPT_KEY] = {**self.meta, "train_config": self.config.to_dict(),
+                                "history": [dict(h) for h in self.history]}
+
+    def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        stored = checkpoint.get(CKPT_KEY, {})
+        self.history = [dict(h) for h in stored.get("history", [])]
