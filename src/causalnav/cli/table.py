@@ -1,9 +1,36 @@
-"""`causalnav table` commands."""
+"""`causalnav table ...`: result tables. ``table validation`` is the paper's Tables 1-3.
+
+Other modules may add commands to :data:`table_app` (e.g. the closed-loop success table).
+"""
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Annotated
+
 import typer
+
+table_app = typer.Typer(help="Result tables (Markdown + CSV).", no_args_is_help=True)
+
+
+@table_app.command("validation")
+def validation_command(
+    runs: Annotated[Path, typer.Argument(help="Runs folder written by causalnav train.")] = Path("runs"),
+    out: Annotated[Path | None, typer.Option("--out", "-o", help="Folder for validation.md/.csv (default: RUNS).")] = None,
+) -> None:
+    """Best validation loss per model x task x world, mean ± std over seeds, beside the paper's."""
+    from rich.console import Console
+
+    from causalnav.training.validation_table import build_validation_table
+
+    table = build_validation_table(runs)
+    console = Console()
+    for rich_table in table.rich_tables():
+        console.print(rich_table)
+    md_path, csv_path = table.write(out if out is not None else runs)
+    console.print(f"wrote {md_path} and {csv_path}")
 
 
 def register(app: typer.Typer) -> None:
     """Add this module's commands to the top-level app."""
+    app.add_typer(table_app, name="table")

@@ -195,6 +195,8 @@ class ValidationTable:
 def _format_ours(cell: Cell | None) -> str:
     if cell is None:
         return "-"
+    if len(cell.losses) == 1:
+        return f"{cell.mean:.3f} (n=1)"
     return f"{cell.mean:.3f} ± {cell.std:.3f} (n={len(cell.losses)})"
 
 
