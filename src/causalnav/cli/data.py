@@ -1,9 +1,51 @@
-"""`causalnav data` commands."""
+"""`causalnav data info|export`: look at a dataset folder."""
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Annotated
+
 import typer
+
+data_app = typer.Typer(help="Inspect dataset folders written by `causalnav collect`.",
+                       no_args_is_help=True)
+
+
+@data_app.command("info")
+def info_command(
+    path: Annotated[Path, typer.Argument(help="Dataset folder.")],
+    verify: Annotated[bool, typer.Option(help="Decode every episode and check its SHA-256.")] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the summary as one JSON line.")] = False,
+) -> None:
+    """Counts, sizes on disk, splits, episode lengths and label statistics."""
+    import json
+
+    from causalnav.data.info import dataset_summary, print_summary
+
+    summary = dataset_summary(path, verify="full" if verify else "quick")
+    if as_json:
+        typer.echo(json.dumps(summary))
+    else:
+        print_summary(summary)
+
+
+@data_app.command("export")
+def export_command(
+    path: Annotated[Path, typer.Argument(help="Dataset folder.")],
+    episode: Annotated[int, typer.Option(help="Slot of the episode to export.")],
+    out: Annotated[Path, typer.Option(help="Video file: .mp4 or .gif.")],
+    fps: Annotated[float, typer.Option(help="Frames per second of the video (records are 20 Hz).")] = 20.0,
+    scale: Annotated[int, typer.Option(help="Upscale factor of the frames (0: to about 384 px).")] = 0,
+    horizon: Annotated[int, typer.Option(help="Future records of the path drawn on each frame.")] = 40,
+) -> None:
+    """Write a video of one episode with the target and the future path drawn on the frames."""
+    from causalnav.data.export import ExportConfig, export_episode
+
+    written = export_episode(ExportConfig(path=path, episode=episode, out=out, fps=fps,
+                                          scale=scale, horizon=horizon))
+    typer.echo(f"wrote {written}")
 
 
 def register(app: typer.Typer) -> None:
     """Add this module's commands to the top-level app."""
+    app.add_typer(data_app, name="data")

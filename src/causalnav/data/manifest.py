@@ -204,3 +204,9 @@ def write_manifest(root: Path, manifest: Manifest) -> None:
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)
+
+
+def episode_seed(seed: int, slot: int, attempt: int) -> int:
+    """Episode seed of attempt ``attempt`` at slot ``slot``: ``SeedSequence([seed, slot, attempt])``
+    reduced to one uint32 (an ``int`` for ``env.reset(seed=...)``)."""
+    return int(np.random.SeedSequence([int(seed), int(slot), int(attempt)]).generate_state(1)[0])

@@ -112,8 +112,6 @@ def write_episode_group(
     root = Path(root)
     name = slot_name(slot)
     final = root / EPISODES_GROUP / name
-    if final.exists():
-        raise DataError(f"{final} already exists; slot {slot} was written before")
     checksum = episode_checksum(episode.arrays)
     meta = {
         "slot": slot, "seed": int(seed), "attempt": int(attempt), "length": episode.length,
@@ -132,7 +130,18 @@ def write_episode_group(
         )
         if data.size:
             arr[...] = data
-    os.rename(tmp, final)
+    try:
+        os.rename(tmp, final)
+    except OSError:
+        # another writer (e.g. a worker orphaned by a killed collector) filled the slot first;
+        # episodes are deterministic, so the same checksum means the same episode
+        shutil.rmtree(tmp, ignore_errors=True)
+        if not final.is_dir() or check_episode_group(final)[EPISODE_META]["checksum"] != checksum:
+            raise DataError(f"{final} exists and holds a different episode; remove it") from None
+    try:
+        tmp.parent.rmdir()  # only succeeds when no other write is in progress
+    except OSError:
+        pass
     return EpisodeEntry(
         slot=slot, name=name, seed=int(seed), attempt=int(attempt), length=episode.length,
         split=split, checksum=checksum,

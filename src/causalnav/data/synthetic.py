@@ -6,10 +6,13 @@ trajectory is a smooth seeded curve and the images are seeded noise plus a movin
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from causalnav.data.manifest import episode_seed
 from causalnav.data.schema import CONTROL_RATE_HZ, Episode
 from causalnav.data.store import DatasetWriter
 
@@ -96,6 +99,28 @@ def write_synthetic_dataset(
     for slot in range(episodes):
         if slot in writer.finished_slots:
             continue
-        ep_seed = int(np.random.SeedSequence([seed, slot, 0]).generate_state(1)[0])
+        ep_seed = episode_seed(seed, slot, 0)
         writer.write(slot, make_synthetic_episode(length, image_size, ep_seed), seed=ep_seed, attempt=0)
     return Path(path)
+
+
+@dataclass(frozen=True)
+class SyntheticResult:
+    """Same fields as ``causalnav.expert.pilot.ExpertResult``."""
+
+    episode: Episode | None
+    reason: str
+
+
+def fly_synthetic_episode(
+    env_id: str, task: str, seed: int, *, weather: str = "Clear-v0", image_size: int = 32,
+    expert: Any = None,
+) -> SyntheticResult:
+    """A stand-in pilot with ``fly_expert_episode``'s signature (``CollectConfig.pilot``), for
+    exercising collection bookkeeping without a simulator: deterministic in its arguments; one
+    seed in four "collides" (no episode); kept episodes have 66..95 records."""
+    if seed % 4 == 0:
+        return SyntheticResult(None, "collision")
+    ep = make_synthetic_episode(length=66 + seed % 30, image_size=image_size, seed=seed)
+    ep.attrs.update(env_id=env_id, task=task, weather=weather, episode_seed=int(seed))
+    return SyntheticResult(ep, "ok")

@@ -1,0 +1,273 @@
+"""Collecting expert episodes into a dataset folder: :class:`CollectConfig` -> :func:`collect`.
+
+Slot ``k`` (0..episodes-1), attempt ``j`` flies the expert with the episode seed
+``episode_seed(seed, k, j)`` (= ``SeedSequence([seed, k, j])`` -> uint32); the first kept attempt
+fills the slot. A slot's content therefore depends only on the config, never on the number of
+workers, their scheduling or on interruptions: rerunning the same command skips the finished
+slots and ends with the episodes, bit for bit, that one uninterrupted run makes.
+
+Workers (``ProcessPoolExecutor`` with the "spawn" context, or Ray tasks when ``ray_address`` is
+given) fly a slot and write its episode group themselves (atomically); the main process is the
+only one writing the manifest.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import multiprocessing
+import time
+from collections import Counter
+from collections.abc import Callable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from causalnav.data.manifest import EpisodeEntry, episode_seed, validate_split_settings
+from causalnav.data.store import DatasetWriter, write_episode_group
+from causalnav.errors import ConfigError
+
+#: The expert used unless ``CollectConfig.pilot`` names another ``module:function`` with the
+#: signature of ``causalnav.expert.pilot.fly_expert_episode``.
+DEFAULT_PILOT = "causalnav.expert.pilot:fly_expert_episode"
+MAX_WORKERS = 256
+
+
+def _env_id(world: str) -> str:
+    from causalnav.sim.registry import ENV_WORLDS
+
+    by_world = {w: env_id for env_id, w in ENV_WORLDS.items()}
+    if world in by_world:
+        return by_world[world]
+    if world in ENV_WORLDS:
+        return world
+    raise ConfigError(f"unknown world {world!r}; known worlds: {', '.join(sorted(by_world))}")
+
+
+def _resolve_weather(name: str) -> str:
+    from causalnav.weather import resolve_weather_name
+
+    return resolve_weather_name(name)
+
+
+def _pilot(path: str) -> Callable[..., Any]:
+    module, _, name = path.partition(":")
+    try:
+        fn = getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError) as err:
+        raise ConfigError(f"pilot {path!r} cannot be imported ({err}); give 'module:function'") from err
+    if not callable(fn):
+        raise ConfigError(f"pilot {path!r} is not a function")
+    return fn  # type: ignore[no-any-return]
+
+
+def _default_expert() -> Any:
+    from causalnav.expert.pilot import ExpertConfig
+
+    return ExpertConfig()
+
+
+def _as_dict(obj: Any) -> dict[str, Any]:
+    if obj is None:
+        return {}
+    if hasattr(obj, "to_dict"):
+        return dict(obj.to_dict())
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return dataclasses.asdict(obj)
+    if isinstance(obj, dict):
+        return dict(obj)
+    raise ConfigError(f"expert={obj!r} is not an ExpertConfig (a dataclass) or a dict")
+
+
+@dataclass(frozen=True)
+class CollectConfig:
+    """What to collect and where.
+
+    ``task``: registered task name (``static``, ``occlusion``, ``chase``, ``hiking``);
+    ``world``: ``forest`` or ``neighborhood`` (or a full env id); ``episodes``: slots to fill;
+    ``seed``: dataset seed (episode seeds derive from it); ``image_size``: square image side, px;
+    ``weather``: weather id or alias (``clear``, ``fog``, ...); ``out``: dataset folder;
+    ``workers``: parallel processes; ``max_attempts``: attempts per slot before giving up;
+    ``val_fraction``: share of episodes in the validation split; ``expert``: ``ExpertConfig``
+    (``None``: its defaults); ``ray_address``: run on a Ray cluster instead of local processes
+    (all nodes must see ``out``); ``progress``: show a progress bar; ``pilot``: the expert
+    function as ``module:function``.
+    """
+
+    task: str = "static"
+    world: str = "forest"
+    episodes: int = 10
+    seed: int = 0
+    image_size: int = 128
+    weather: str = "Clear-v0"
+    out: Path = Path("data/static-forest")
+    workers: int = 1
+    max_attempts: int = 20
+    val_fraction: float = 0.2
+    expert: Any = None
+    ray_address: str | None = None
+    progress: bool = True
+    pilot: str = DEFAULT_PILOT
+    env_id: str = field(init=False)
+
+    def __post_init__(self) -> None:
+        for name in ("episodes", "workers", "max_attempts", "image_size", "seed"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise ConfigError(f"{name}={value!r} must be an integer")
+        if self.episodes < 1:
+            raise ConfigError(f"episodes={self.episodes}; ask for at least 1 episode")
+        if not 1 <= self.workers <= MAX_WORKERS:
+            raise ConfigError(f"workers={self.workers}; use 1..{MAX_WORKERS} processes")
+        if self.max_attempts < 1:
+            raise ConfigError(f"max_attempts={self.max_attempts}; use at least 1 attempt per slot")
+        if self.seed < 0:
+            raise ConfigError(f"seed={self.seed}; use a non-negative integer")
+        if self.image_size < 8 or self.image_size % 2:
+            raise ConfigError(f"image_size={self.image_size}; use an even size >= 8 px (64, 128, 256)")
+        validate_split_settings(self.val_fraction)
+        object.__setattr__(self, "out", Path(self.out))
+        object.__setattr__(self, "env_id", _env_id(self.world))
+        object.__setattr__(self, "weather", _resolve_weather(self.weather))
+        if ":" not in self.pilot:
+            raise ConfigError(f"pilot={self.pilot!r}; give 'module:function'")
+
+    def dataset_config(self) -> dict[str, Any]:
+        """What identifies the dataset (stored in the manifest; workers and paths excluded)."""
+        from causalnav.sim.registry import ENV_WORLDS
+
+        return {
+            "task": self.task, "world": ENV_WORLDS[self.env_id], "env_id": self.env_id,
+            "weather": self.weather, "image_size": self.image_size, "seed": self.seed,
+            "episodes": self.episodes, "expert": _as_dict(self.expert), "pilot": self.pilot,
+        }
+
+
+@dataclass(frozen=True)
+class SlotJob:
+    """One slot to fill, sent to a worker (picklable)."""
+
+    root: str
+    slot: int
+    seed: int
+    env_id: str
+    task: str
+    weather: str
+    image_size: int
+    expert: Any
+    max_attempts: int
+    split: str
+    pilot: str
+
+
+@dataclass(frozen=True)
+class SlotResult:
+    """What a worker reports: the entry written (``None`` when every attempt failed), the
+    reasons of all attempts, and the image size."""
+
+    slot: int
+    entry: EpisodeEntry | None
+    reasons: tuple[str, ...]
+    image_size: tuple[int, int] | None
+    seconds: float
+
+
+def fly_slot(job: SlotJob) -> SlotResult:
+    """Fly attempts 0.. of ``job.slot`` until one is kept; write it; return the result."""
+    fly = _pilot(job.pilot)
+    start = time.perf_counter()
+    reasons: list[str] = []
+    for attempt in range(job.max_attempts):
+        ep_seed = episode_seed(job.seed, job.slot, attempt)
+        result = fly(job.env_id, job.task, ep_seed, weather=job.weather,
+                     image_size=job.image_size, expert=job.expert)
+        reasons.append(str(result.reason))
+        if result.episode is not None:
+            entry = write_episode_group(Path(job.root), job.slot, result.episode, seed=ep_seed,
+                                        attempt=attempt, split=job.split)
+            return SlotResult(job.slot, entry, tuple(reasons), result.episode.image_size,
+                              time.perf_counter() - start)
+    return SlotResult(job.slot, None, tuple(reasons), None, time.perf_counter() - start)
+
+
+def _run_local(jobs: list[SlotJob], workers: int) -> Iterator[SlotResult]:
+    if workers == 1:
+        for job in jobs:
+            yield fly_slot(job)
+        return
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        pending: set[Future[SlotResult]] = {pool.submit(fly_slot, job) for job in jobs}
+        try:
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    yield fut.result()
+        finally:
+            for fut in pending:
+                fut.cancel()
+
+
+def _run_ray(jobs: list[SlotJob], address: str) -> Iterator[SlotResult]:
+    try:
+        import ray  # type: ignore[import-not-found]
+    except ImportError as err:
+        raise ConfigError(
+            f"--ray-address {address!r} needs Ray, which is not installed: `pip install ray`"
+        ) from err
+    ray.init(address=address, ignore_reinit_error=True)
+    remote = ray.remote(fly_slot)
+    refs = [remote.remote(job) for job in jobs]
+    try:
+        while refs:
+            done, refs = ray.wait(refs, num_returns=1)
+            yield ray.get(done[0])
+    finally:
+        for ref in refs:
+            ray.cancel(ref)
+
+
+def _failure(config: CollectConfig, result: SlotResult) -> ConfigError:
+    counts = ", ".join(f"{r} x{n}" for r, n in Counter(result.reasons).most_common())
+    return ConfigError(
+        f"task {config.task!r} in world {config.world!r} ({config.env_id}): slot {result.slot} got "
+        f"no kept episode in {config.max_attempts} attempts ({counts}); this world cannot host "
+        "these episodes: try another --seed or --world, or raise --max-attempts"
+    )
+
+
+def collect(config: CollectConfig) -> Path:
+    """Fill every slot of the dataset at ``config.out`` (resuming what is there); return the folder.
+
+    Raises ``ConfigError`` when the folder holds a dataset made with another config, when the
+    task is unknown, or when a slot gets no kept episode in ``max_attempts`` attempts.
+    """
+    from causalnav.data.progress import CollectProgress
+    from causalnav.sim.tasks import task_names
+
+    if config.pilot == DEFAULT_PILOT and config.task not in task_names():
+        raise ConfigError(f"unknown task {config.task!r}; known tasks: {', '.join(task_names())}")
+    expert = config.expert if config.expert is not None or config.pilot != DEFAULT_PILOT \
+        else _default_expert()
+    writer = DatasetWriter(config.out, config.dataset_config(), requested_episodes=config.episodes,
+                           val_fraction=config.val_fraction, split_seed=config.seed)
+    todo = [k for k in range(config.episodes) if k not in writer.finished_slots]
+    jobs = [
+        SlotJob(root=str(config.out), slot=k, seed=config.seed, env_id=config.env_id,
+                task=config.task, weather=config.weather, image_size=config.image_size,
+                expert=expert, max_attempts=config.max_attempts, split=writer.split_of(k),
+                pilot=config.pilot)
+        for k in todo
+    ]
+    results = (_run_ray(jobs, config.ray_address) if config.ray_address
+               else _run_local(jobs, config.workers))
+    with CollectProgress(total=config.episodes, done=config.episodes - len(todo),
+                         enabled=config.progress) as progress:
+        for result in results:
+            progress.update(result)
+            if result.entry is None:
+                raise _failure(config, result)
+            assert result.image_size is not None
+            writer.record(result.entry, result.image_size)
+    return config.out

@@ -1,0 +1,130 @@
+"""`causalnav data info`: what a dataset folder holds (counts, sizes, splits, lengths, labels)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from causalnav.data.labels import direction_labels
+from causalnav.data.manifest import SPLITS
+from causalnav.data.reader import Verify, open_dataset
+from causalnav.data.schema import IMAGE, POSITION, QUATERNION
+from causalnav.data.store import EPISODES_GROUP
+
+
+def folder_bytes(path: Path) -> int:
+    """Bytes of all files under ``path``."""
+    return sum(
+        os.path.getsize(os.path.join(d, f)) for d, _, files in os.walk(path) for f in files
+    )
+
+
+def dataset_summary(path: str | os.PathLike[str], verify: Verify = "quick",
+                    labels: bool = True) -> dict[str, Any]:
+    """A JSON-able summary of a dataset folder.
+
+    Keys: ``path``, ``config``, ``code_version``, ``requested``, ``episodes`` (readable),
+    ``skipped`` (name -> reason), ``records``, ``attempts`` (attempts flown for the stored
+    episodes: sum of attempt + 1), ``kept_fraction`` (episodes / attempts), ``image_size``,
+    ``splits`` ({split: {episodes, records}}), ``length`` ({min, mean, max} records),
+    ``duration_s`` (total, at the control rate), ``bytes_on_disk``, ``bytes_per_record`` (episode
+    groups / records), ``image_bytes_per_record``, and with ``labels``: ``label_mean`` (3,) and
+    ``label_abs_mean`` (3,) over all labels (heading frame: x forward, y left, z up).
+    """
+    ds = open_dataset(path, verify=verify)
+    entries = ds.entries
+    records = sum(e.length for e in entries)
+    lengths = np.array([e.length for e in entries], dtype=np.float64)
+    attempts = sum(e.attempt + 1 for e in entries)
+    image_bytes = sum(folder_bytes(ds.root / EPISODES_GROUP / e.name / IMAGE) for e in entries)
+    episode_bytes = sum(folder_bytes(ds.root / EPISODES_GROUP / e.name) for e in entries)
+    summary: dict[str, Any] = {
+        "path": str(ds.root),
+        "config": ds.config,
+        "code_version": ds.manifest.code_version,
+        "requested": ds.manifest.requested_episodes,
+        "episodes": len(entries),
+        "skipped": dict(ds.skipped),
+        "records": records,
+        "attempts": attempts,
+        "kept_fraction": len(entries) / attempts if attempts else None,
+        "image_size": list(ds.manifest.image_size) if ds.manifest.image_size else None,
+        "splits": {
+            s: {"episodes": len(ds.split(s)), "records": sum(e.length for e in ds.split(s))}
+            for s in SPLITS
+        },
+        "length": {
+            "min": int(lengths.min()) if entries else 0,
+            "mean": float(lengths.mean()) if entries else 0.0,
+            "max": int(lengths.max()) if entries else 0,
+        },
+        "duration_s": records / float(ds.config.get("control_rate_hz", 20.0)),
+        "bytes_on_disk": folder_bytes(ds.root),
+        "bytes_per_record": episode_bytes / records if records else None,
+        "image_bytes_per_record": image_bytes / records if records else None,
+    }
+    if labels:
+        all_labels = [
+            lab for e in entries
+            if (lab := direction_labels(ds.read(e.slot, POSITION), ds.read(e.slot, QUATERNION)))
+            is not None
+        ]
+        stacked = np.concatenate(all_labels) if all_labels else np.zeros((0, 3), np.float32)
+        summary["label_mean"] = stacked.mean(axis=0).tolist() if len(stacked) else None
+        summary["label_abs_mean"] = np.abs(stacked).mean(axis=0).tolist() if len(stacked) else None
+    return summary
+
+
+def print_summary(summary: dict[str, Any]) -> None:
+    """Print a summary from :func:`dataset_summary` as rich tables."""
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console()
+    cfg = summary["config"]
+    head = Table(title=f"dataset {summary['path']}", show_header=False)
+    head.add_column("key", style="bold")
+    head.add_column("value")
+    size = summary["image_size"]
+    rows = [
+        ("config", ", ".join(f"{k}={v}" for k, v in cfg.items() if k != "expert")),
+        ("code version", summary["code_version"]),
+        ("episodes", f"{summary['episodes']} of {summary['requested']} requested"
+         + (f", {len(summary['skipped'])} corrupt skipped" if summary["skipped"] else "")),
+        ("attempts", f"{summary['attempts']} (kept {_pct(summary['kept_fraction'])})"),
+        ("records", f"{summary['records']} ({summary['duration_s']:.0f} s of flight)"),
+        ("image size", f"{size[0]}x{size[1]}" if size else "-"),
+        ("length (records)", "min {min}, mean {mean:.1f}, max {max}".format(**summary["length"])),
+        ("on disk", f"{summary['bytes_on_disk'] / 1e6:.2f} MB"),
+        ("bytes/record", _num(summary["bytes_per_record"])
+         + f" (images {_num(summary['image_bytes_per_record'])})"),
+    ]
+    for key, value in rows:
+        head.add_row(key, value)
+    console.print(head)
+    splits = Table(title="splits")
+    for col in ("split", "episodes", "records"):
+        splits.add_column(col)
+    for name, s in summary["splits"].items():
+        splits.add_row(name, str(s["episodes"]), str(s["records"]))
+    console.print(splits)
+    if summary.get("label_mean") is not None:
+        lab = Table(title="labels (heading frame)")
+        for col in ("statistic", "x forward", "y left", "z up"):
+            lab.add_column(col)
+        lab.add_row("mean", *(f"{v:+.3f}" for v in summary["label_mean"]))
+        lab.add_row("mean |label|", *(f"{v:.3f}" for v in summary["label_abs_mean"]))
+        console.print(lab)
+    for name, reason in summary["skipped"].items():
+        console.print(f"[red]skipped {name}[/red]: {reason}")
+
+
+def _pct(x: float | None) -> str:
+    return "-" if x is None else f"{100 * x:.1f}%"
+
+
+def _num(x: float | None) -> str:
+    return "-" if x is None else f"{x:,.0f}"
