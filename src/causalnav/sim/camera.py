@@ -9,6 +9,7 @@ the same state gives the same frame, bit for bit.
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass
 
 import mujoco
@@ -70,6 +71,7 @@ class CameraRenderer:
         self._gl.make_current()
         self._ctx: mujoco.MjrContext | None = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._ctx)
+        self._ctx.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR  # reversed Z: 1 at near, 0 at far
         self._scene = mujoco.MjvScene(model, maxgeom=max(1000, 2 * model.ngeom))
         self._rect = mujoco.MjrRect(0, 0, size, size)
         self._rgb = np.zeros((size, size, 3), np.uint8)
@@ -165,4 +167,5 @@ class CameraRenderer:
         self._gl = None
 
     def __del__(self) -> None:
-        self.close()
+        if not sys.is_finalizing():  # at interpreter exit EGL may already be gone
+            self.close()

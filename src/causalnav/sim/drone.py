@@ -28,6 +28,18 @@ GRAVITY = 9.81
 ALLOWED_PHYSICS_RATES = (100, 200, 250, 400, 500, 1000)
 
 
+def _camera_quat() -> np.ndarray:
+    # MuJoCo cameras look along their -z axis with +y up: x_cam = -y_body, y_cam = +z_body.
+    rot = np.array([[0.0, 0.0, -1.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, rot.ravel())
+    return quat
+
+
+#: Orientation (w, x, y, z) of the forward camera in the body frame: looking along body +x.
+CAMERA_QUAT = _camera_quat()
+
+
 def _positive(name: str, value: float) -> None:
     if not (math.isfinite(value) and value > 0):
         raise ConfigError(f"DroneConfig.{name}={value!r} must be a positive finite number")
@@ -140,9 +152,8 @@ def add_drone(spec: mujoco.MjSpec, config: DroneConfig, pos: tuple[float, float,
     body.add_geom(name=DRONE_COLLISION_GEOM, type=mujoco.mjtGeom.mjGEOM_BOX, size=[half, half, 0.06],
                   contype=1, conaffinity=1, group=4, mass=0.0, rgba=[1, 0, 0, 0.2])
     body.add_site(name=DRONE_SITE)
-    # MuJoCo cameras look along their -z axis with +y up: xyaxes (0,-1,0),(0,0,1) looks along body +x.
-    cam = body.add_camera(name=DRONE_CAMERA, pos=list(config.camera_offset), fovy=config.camera_fovy_deg)
-    cam.alt.xyaxes = [0.0, -1.0, 0.0, 0.0, 0.0, 1.0]
+    body.add_camera(name=DRONE_CAMERA, pos=list(config.camera_offset), fovy=config.camera_fovy_deg,
+                    quat=CAMERA_QUAT.tolist())
     max_thrust = config.max_thrust_to_weight * config.mass * GRAVITY
     torque_limits = (2.0, 2.0, 1.0)
     gears = ([0, 0, 1, 0, 0, 0], [0, 0, 0, 1, 0, 0], [0, 0, 0, 0, 1, 0], [0, 0, 0, 0, 0, 1])

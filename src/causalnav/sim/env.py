@@ -100,6 +100,7 @@ class CausalNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self._cache: OrderedDict[int, tuple[Any, Scene]] = OrderedDict()
         self._scene: Scene | None = None
         self._camera: CameraRenderer | None = None
+        self._lidar: Lidar | None = None
         self.world: Any = None
         self.world_seed: int | None = None
         self.episode_seed: int | None = None
@@ -138,13 +139,12 @@ class CausalNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             self._cache[world_seed] = (world, scene)
             while len(self._cache) > WORLD_CACHE_SIZE:
                 self._cache.popitem(last=False)
-        if self._camera is not None:
-            self._camera.close()
+        self._close_sensors()
         self.world, self._scene, self.world_seed = world, scene, world_seed
         self.model = scene.model
         self.data = mujoco.MjData(scene.model)
         self._camera = CameraRenderer(scene.model, self.image_size, scene.drone.camera_id)
-        self.lidar = Lidar(scene.model, self.lidar_config, scene.drone.body_id)
+        self._lidar = Lidar(scene.model, self.lidar_config, scene.drone.body_id)
         self.markers = Markers(scene.model, self.marker_config)
         self.controller = VelocityController(self.drone_config, scene.drone)
 
@@ -236,11 +236,17 @@ class CausalNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             return None
         return self.render_frame().rgb
 
-    def close(self) -> None:
-        """Free the renderer and the cached worlds."""
+    def _close_sensors(self) -> None:
         if self._camera is not None:
             self._camera.close()
         self._camera = None
+        if self._lidar is not None:
+            self._lidar.close()
+        self._lidar = None
+
+    def close(self) -> None:
+        """Free the renderer, the lidar threads and the cached worlds."""
+        self._close_sensors()
         self._cache.clear()
         self.data = None
         self.model = None
@@ -262,8 +268,14 @@ class CausalNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
 
     def lidar_scan(self) -> np.ndarray:
         """One lidar sweep from the drone: world-frame hit points (M, 3) in m (misses dropped)."""
-        self._require()
         return self.lidar.scan(self.data, self.yaw)
+
+    @property
+    def lidar(self) -> Lidar:
+        """The lidar of the current world (directions, raw distances)."""
+        self._require()
+        assert self._lidar is not None
+        return self._lidar
 
     def set_marker(self, index: int, pos: np.ndarray) -> None:
         """Show marker `index` (0 = target cube, 1.. = hiking blazes) at world position `pos` (3,) m."""

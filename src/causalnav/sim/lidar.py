@@ -8,6 +8,8 @@ touches it.
 from __future__ import annotations
 
 import math
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import mujoco
@@ -26,6 +28,8 @@ class LidarConfig:
         vertical_fov_deg: (lowest, highest) elevation in degrees.
         max_range: range in m; farther surfaces are misses.
         offset_z: sensor height above the drone's centre in m.
+        threads: worker threads casting parts of the sweep (`mj_multiRay` releases the GIL);
+            0 = min(2, CPU count). Results do not depend on it.
     """
 
     channels: int = 16
@@ -33,6 +37,7 @@ class LidarConfig:
     vertical_fov_deg: tuple[float, float] = (-30.0, 30.0)
     max_range: float = 45.0
     offset_z: float = 0.1
+    threads: int = 0
 
     def __post_init__(self) -> None:
         if not isinstance(self.channels, int) or self.channels < 1:
@@ -46,6 +51,8 @@ class LidarConfig:
             )
         if self.channels > 1 and lo == hi:
             raise ConfigError(f"LidarConfig.vertical_fov_deg={self.vertical_fov_deg!r} needs low < high for {self.channels} channels")
+        if not isinstance(self.threads, int) or not 0 <= self.threads <= 64:
+            raise ConfigError(f"LidarConfig.threads={self.threads!r} must be an integer in [0, 64] (0 = auto)")
         if not (math.isfinite(self.max_range) and self.max_range > 0):
             raise ConfigError(f"LidarConfig.max_range={self.max_range!r} must be a positive number of metres")
 
@@ -78,6 +85,11 @@ class Lidar:
         self._vec = np.empty_like(self._local)
         self._geomid = np.zeros(config.n_rays, np.int32)
         self._dist = np.zeros(config.n_rays, np.float64)
+        n_threads = config.threads or min(2, os.cpu_count() or 1)
+        n_threads = max(1, min(n_threads, config.n_rays // 256 or 1))
+        bounds = np.linspace(0, config.n_rays, n_threads + 1).astype(int)
+        self._chunks = [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+        self._pool = ThreadPoolExecutor(n_threads, thread_name_prefix="lidar") if n_threads > 1 else None
 
     def origin(self, data: mujoco.MjData) -> np.ndarray:
         """Sensor position (3,) in world m."""
@@ -98,12 +110,30 @@ class Lidar:
         """Cast the sweep; return (distance (n_rays,) m with -1 for misses, geom id (n_rays,) with -1)."""
         origin = self.origin(data)
         vec = self.world_directions(yaw)
-        mujoco.mj_multiRay(self.model, data, origin, vec.reshape(-1), LIDAR_GEOMGROUP, 1, self.exclude_body,
-                           self._geomid, self._dist, None, self.config.n_rays, self.config.max_range)
+
+        def cast(chunk: tuple[int, int]) -> None:
+            a, b = chunk
+            mujoco.mj_multiRay(self.model, data, origin, vec[a:b].reshape(-1), LIDAR_GEOMGROUP, 1,
+                               self.exclude_body, self._geomid[a:b], self._dist[a:b], None, b - a,
+                               self.config.max_range)
+
+        if self._pool is None:
+            cast(self._chunks[0])
+        else:
+            list(self._pool.map(cast, self._chunks))
+        far = self._dist > self.config.max_range  # planes are not culled by the cutoff
+        self._dist[far] = -1.0
+        self._geomid[far] = -1
         return self._dist, self._geomid
+
+    def close(self) -> None:
+        """Stop the worker threads (idempotent)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+        self._pool = None
 
     def scan(self, data: mujoco.MjData, yaw: float) -> np.ndarray:
         """World-frame hit points (M, 3) in m of one sweep, misses dropped (M <= n_rays)."""
         dist, _ = self.distances(data, yaw)
-        hit = (dist >= 0.0) & (dist <= self.config.max_range)
+        hit = dist >= 0.0
         return self.origin(data) + self._vec[hit] * dist[hit, None]
