@@ -7,6 +7,7 @@ touches it.
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 from concurrent.futures import ThreadPoolExecutor
@@ -88,7 +89,7 @@ class Lidar:
         n_threads = config.threads or min(2, os.cpu_count() or 1)
         n_threads = max(1, min(n_threads, config.n_rays // 256 or 1))
         bounds = np.linspace(0, config.n_rays, n_threads + 1).astype(int)
-        self._chunks = [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+        self._chunks = [(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
         self._pool = ThreadPoolExecutor(n_threads, thread_name_prefix="lidar") if n_threads > 1 else None
 
     def origin(self, data: mujoco.MjData) -> np.ndarray:
