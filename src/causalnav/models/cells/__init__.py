@@ -1,5 +1,5 @@
 """The heads; importing this package registers all of them."""
 
-from causalnav.models.cells import cnn, lstm
+from causalnav.models.cells import cfc, cnn, ctgru, lstm, ncp, ode_rnn
 
-__all__ = ["cnn", "lstm"]
+__all__ = ["cfc", "cnn", "ctgru", "lstm", "ncp", "ode_rnn"]
