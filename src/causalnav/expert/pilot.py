@@ -1,0 +1,307 @@
+"""The expert pilot: fly one task episode on the lidar map and record it at 20 Hz.
+
+Each control step: a lidar sweep goes into the task's :class:`VoxelMap`; the planner re-plans
+every ``replan_every`` steps (at once when the goal changes or the path ahead turns out blocked);
+pure pursuit turns the spline into a world-frame velocity command; the yaw faces the task's
+current marker. The chase task's path is fixed (the paper's protocol): it is followed, never
+re-planned, and the run is aborted when a lidar voxel lands on it. Only successful runs return an
+:class:`~causalnav.data.schema.Episode`. The expert never reads the world's ground truth.
+
+Abort reasons (``ExpertResult.reason``): ``"collision"``, ``"timeout"``, ``"target-occupied"``,
+``"unreachable"``, ``"path-occupied"`` (chase), and the task's placement failures
+(``"no-target"``, ``"no-occluded-target"``, ``"no-path"``, ``"no-blazes"``).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from causalnav.errors import ConfigError
+from causalnav.expert.planner import TARGET_OCCUPIED, PlannerConfig, Visibility, plan_path
+from causalnav.expert.pursuit import PurePursuit, PursuitConfig
+from causalnav.expert.tasks.base import NavTask
+
+OK = "ok"
+COLLISION = "collision"
+TIMEOUT = "timeout"
+PATH_OCCUPIED = "path-occupied"
+
+
+@dataclass(frozen=True)
+class ExpertConfig:
+    """Settings of the expert pilot (stored with every episode).
+
+    Attributes:
+        speed: cruise speed, m/s.
+        lookahead_time: pure-pursuit look-ahead = ``max(min_lookahead, speed * lookahead_time)``, s.
+        min_lookahead: shortest look-ahead, m.
+        replan_every: control steps between re-plans (20 Hz; 10 = twice a second).
+        timeout_s: simulated seconds before the run is aborted as ``"timeout"``.
+        max_plan_failures: consecutive failed re-plans (while following the last good path)
+            before the run is aborted as ``"unreachable"``.
+        check_ahead: metres of the current path ahead of the drone checked against the map each
+            step (a blocked path triggers an immediate re-plan).
+        frustum_margin_deg: the planner keeps the target this many degrees inside the camera's
+            vertical field of view (static task).
+        planner: search settings.
+    """
+
+    speed: float = 2.0
+    lookahead_time: float = 1.0
+    min_lookahead: float = 1.5
+    replan_every: int = 10
+    timeout_s: float = 60.0
+    max_plan_failures: int = 3
+    check_ahead: float = 6.0
+    frustum_margin_deg: float = 10.0
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+
+    def __post_init__(self) -> None:
+        for name in ("speed", "lookahead_time", "min_lookahead", "timeout_s", "check_ahead"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise ConfigError(f"ExpertConfig.{name}={value!r} must be a positive number")
+        for name in ("replan_every", "max_plan_failures"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ConfigError(f"ExpertConfig.{name}={value!r} must be an integer >= 1")
+        if not 0 <= self.frustum_margin_deg < 45:
+            raise ConfigError(f"ExpertConfig.frustum_margin_deg={self.frustum_margin_deg!r} must be in [0, 45)")
+
+    def pursuit(self, speed: float | None = None, lookahead: float | None = None) -> PursuitConfig:
+        """The pure-pursuit settings at this speed (``lookahead`` fixes the distance, m)."""
+        v = self.speed if speed is None else speed
+        if lookahead is not None:
+            return PursuitConfig(speed=v, lookahead_time=1e-9, min_lookahead=lookahead,
+                                 min_speed=min(0.5, v))
+        return PursuitConfig(speed=v, lookahead_time=self.lookahead_time,
+                             min_lookahead=self.min_lookahead, min_speed=min(0.5, v))
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass
+class ExpertResult:
+    """Outcome of :func:`fly_expert_episode`: ``episode`` is None unless ``reason == "ok"``;
+    ``steps`` control steps were flown; ``stats`` counts plans and failures."""
+
+    episode: Any
+    reason: str
+    steps: int
+    stats: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def kept(self) -> bool:
+        return self.episode is not None
+
+
+class _Recorder:
+    """Collects one record per control step (the state the expert saw and its command)."""
+
+    def __init__(self) -> None:
+        self.rows: dict[str, list[np.ndarray]] = {k: [] for k in (
+            "image", "position", "quaternion", "velocity", "command", "target", "markers",
+            "phase", "collision", "qpos", "qvel", "mocap_pos")}
+
+    def add(self, obs: dict[str, np.ndarray], info: dict[str, Any], env: Any, task: NavTask,
+            command: NDArray[np.float64]) -> None:
+        r = self.rows
+        state = env.sim_state()
+        face = task.face if task.face is not None else np.full(3, np.nan)
+        r["image"].append(np.asarray(obs["image"], dtype=np.uint8).copy())
+        r["position"].append(np.asarray(info["position"], dtype=np.float64))
+        r["quaternion"].append(np.asarray(info["quaternion"], dtype=np.float64))
+        r["velocity"].append(np.asarray(info["velocity"], dtype=np.float64))
+        r["command"].append(np.asarray(command, dtype=np.float32))
+        r["target"].append(np.asarray(face, dtype=np.float64).copy())
+        r["markers"].append(np.asarray(env.marker_positions(), dtype=np.float64))
+        r["phase"].append(np.int16(task.phase))
+        r["collision"].append(np.bool_(info["collision"]))
+        for key in ("qpos", "qvel", "mocap_pos"):
+            r[key].append(np.asarray(state[key], dtype=np.float64))
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {k: np.stack(v) for k, v in self.rows.items()}
+
+
+def _yaw_towards(pos: NDArray[np.float64], point: NDArray[np.float64] | None, current: float) -> float:
+    if point is None:
+        return current
+    d = np.asarray(point, dtype=np.float64)[:2] - pos[:2]
+    if float(np.hypot(*d)) < 0.3:
+        return current
+    return math.atan2(float(d[1]), float(d[0]))
+
+
+class ExpertPilot:
+    """The control loop state for one episode (used by :func:`fly_expert_episode`)."""
+
+    def __init__(self, env: Any, task: NavTask, config: ExpertConfig) -> None:
+        self.env = env
+        self.task = task
+        self.cfg = config
+        self.vmap = task.vmap
+        fovy = math.degrees(2.0 * math.atan(0.5 * env.camera.size / env.camera.intrinsics()[0, 0]))
+        self.visibility = Visibility(vfov_deg=max(5.0, fovy - 2 * config.frustum_margin_deg))
+        lookahead = getattr(task.config, "lookahead", None) if task.route is not None else None
+        self.pursuit = PurePursuit(config.pursuit(lookahead=lookahead))
+        self.last_plan = -(10**9)
+        self.plan_failures = 0
+        self.goal: NDArray[np.float64] | None = None
+        self.stats = {"plans": 0, "plan_failures": 0, "expansions": 0}
+        if task.route is not None:
+            self.pursuit.set_path(task.route, env.position)
+
+    def _plan(self, pos: NDArray[np.float64], step: int, retry: bool = True) -> str | None:
+        """Re-plan to the task's goal; return an abort reason or None."""
+        goal = self.task.goal
+        assert goal is not None
+        self.last_plan = step
+        self.goal = np.array(goal, dtype=np.float64)
+        self.stats["plans"] += 1
+        res = None
+        if self.task.keep_visible:
+            res = plan_path(self.vmap, pos, goal, self.cfg.planner, visibility=self.visibility)
+        if res is None or (res.path is None and res.reason != TARGET_OCCUPIED):
+            res = plan_path(self.vmap, pos, goal, self.cfg.planner)
+        self.stats["expansions"] += res.expansions
+        if res.path is not None:
+            self.pursuit.set_path(res.path, pos)
+            self.plan_failures = 0
+            return None
+        if res.reason == TARGET_OCCUPIED and retry and self.task.retarget(pos):
+            return self._plan(pos, step, retry=False)
+        self.plan_failures += 1
+        self.stats["plan_failures"] += 1
+        if res.reason == TARGET_OCCUPIED or self.pursuit.path is None:
+            return res.reason
+        return res.reason if self.plan_failures >= self.cfg.max_plan_failures else None
+
+    def _ahead_blocked(self, inflation: int | None) -> bool:
+        path = self.pursuit.path
+        if path is None:
+            return False
+        s0 = self.pursuit.progress + 0.5
+        sel = (path.s >= s0) & (path.s <= s0 + self.cfg.check_ahead)
+        if self.task.route is not None:
+            sel = path.s >= s0  # a fixed path is checked to its end
+        pts = path.samples[sel]
+        end = self.vmap.voxel_index(path.end[None])
+        pts = pts[~np.all(self.vmap.voxel_index(pts) == end, axis=1)]
+        return bool(pts.shape[0]) and bool(self.vmap.occupied(pts, inflation).any())
+
+    def command(self, step: int) -> tuple[NDArray[np.float64] | None, str | None]:
+        """Scan, (re)plan and pursue: the action ``(4,)`` for this step, or an abort reason."""
+        env, task = self.env, self.task
+        pos = np.asarray(env.position, dtype=np.float64)
+        if step > 0:
+            self.vmap.insert(env.lidar_scan())
+        if task.route is not None:
+            if step % self.cfg.replan_every == 0 and self._ahead_blocked(inflation=0):
+                return None, PATH_OCCUPIED
+        else:
+            goal_moved = self.goal is None or task.goal is None or not np.array_equal(self.goal, task.goal)
+            due = step - self.last_plan >= self.cfg.replan_every
+            if goal_moved or due or self._ahead_blocked(inflation=None):
+                reason = self._plan(pos, step)
+                if reason is not None:
+                    return None, reason
+        _, vel = self.pursuit.step(pos)
+        yaw = _yaw_towards(pos, task.face, float(env.yaw))
+        return np.array([vel[0], vel[1], vel[2], yaw], dtype=np.float64), None
+
+
+def fly_expert_episode(
+    env_id: str,
+    task: str | NavTask,
+    seed: int,
+    *,
+    weather: str = "Clear-v0",
+    image_size: int = 128,
+    expert: ExpertConfig | None = None,
+    weather_intensity: float = 1.0,
+) -> ExpertResult:
+    """Fly the expert on ``task`` (a registered name or a task object, copied) in a fresh
+    ``gymnasium.make(env_id, weather=..., image_size=..., task=...)`` env reset with ``seed``.
+
+    Returns :class:`ExpertResult`; its ``episode`` (arrays at 20 Hz, see
+    :mod:`causalnav.data.schema`) is set only when the task succeeded. Deterministic: the same
+    arguments give the same episode, bit for bit.
+    """
+    import gymnasium as gym
+
+    import causalnav
+    import causalnav.sim.registry  # registers the env ids with gymnasium
+    from causalnav.data.schema import CONTROL_RATE_HZ, Episode
+    from causalnav.sim.tasks import make_task
+
+    cfg = expert or ExpertConfig()
+    task_obj = make_task(task) if isinstance(task, str) else copy.deepcopy(task)
+    if not isinstance(task_obj, NavTask):
+        raise ConfigError(f"task {task!r} is not one of the expert's tasks (causalnav.expert.tasks)")
+    max_steps = round(cfg.timeout_s * CONTROL_RATE_HZ)
+    env = gym.make(env_id, weather=weather, intensity=float(weather_intensity),
+                   image_size=image_size, task=task_obj, max_episode_steps=max_steps + 1)
+    try:
+        obs, info = env.reset(seed=int(seed))
+        u = env.unwrapped
+        if task_obj.failure is not None:
+            return ExpertResult(None, task_obj.failure, 0, {})
+        pilot = ExpertPilot(u, task_obj, cfg)
+        rec = _Recorder()
+        reason = TIMEOUT
+        steps = 0
+        for step in range(max_steps):
+            action, abort = pilot.command(step)
+            if abort is not None:
+                reason = abort
+                break
+            assert action is not None
+            rec.add(obs, info, u, task_obj, action)
+            obs, _, terminated, truncated, info = env.step(action.astype(np.float32))
+            steps = step + 1
+            if info["collision"]:
+                reason = COLLISION
+                break
+            if task_obj.success:
+                reason = OK
+                break
+            if task_obj.failure is not None:
+                reason = task_obj.failure
+                break
+            if terminated or truncated:
+                reason = TIMEOUT
+                break
+        stats = dict(pilot.stats, steps=steps)
+        if reason != OK:
+            return ExpertResult(None, reason, steps, stats)
+        cam = u.camera.camera.fixedcamid
+        attrs = {
+            "env_id": env_id,
+            "task": task_obj.name,
+            "weather": weather,
+            "weather_intensity": float(weather_intensity),
+            "episode_seed": int(seed),
+            "world_seed": int(info["world_seed"]),
+            "world": u.world.spec.to_dict(),
+            "image_size": int(image_size),
+            "control_rate_hz": float(CONTROL_RATE_HZ),
+            "task_config": task_obj.to_dict()["config"],
+            "expert": cfg.to_dict(),
+            "camera": {"fovy_deg": float(u.model.cam_fovy[cam]),
+                       "pos": [float(v) for v in u.model.cam_pos[cam]],
+                       "quat": [float(v) for v in u.model.cam_quat[cam]]},
+            "code_version": causalnav.code_version(),
+            "reason": OK,
+            "expert_stats": stats,
+        }
+        return ExpertResult(Episode(rec.arrays(), attrs).validate(), OK, steps, stats)
+    finally:
+        env.close()

@@ -1,0 +1,164 @@
+"""`chase`: follow a red cube that rides the pure-pursuit look-ahead point of a random path
+(paper: "Chase Task")."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from causalnav.errors import ConfigError
+from causalnav.expert.pursuit import PurePursuit, PursuitConfig
+from causalnav.expert.spline import SplinePath
+from causalnav.expert.tasks.base import MapConfig, NavTask, check_positive, check_range
+from causalnav.expert.voxel_map import VoxelMap
+from causalnav.sim.tasks import register_task
+
+TARGET = 0
+_MOVES = np.array(
+    [(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1) if (i, j, k) != (0, 0, 0)],
+    dtype=np.float64,
+)  # (26, 3) voxel steps
+
+
+@dataclass(frozen=True)
+class ChaseConfig:
+    """The random path and the moving cube.
+
+    Attributes:
+        length: path length drawn per episode, (low, high) m (paper: 20-30 m).
+        min_voxels: a walk that gets stuck before this many voxels is discarded (paper: 20).
+        attempts: random walks tried before the placement fails (paper: never more than 10).
+        momentum: how strongly each step keeps the previous direction (von Mises-like
+            concentration on the cosine between successive steps, >= 0).
+        height: heights above the ground the walk may use, (low, high) m.
+        knot_every: every n-th voxel of the walk becomes a spline knot.
+        lookahead: distance of the cube ahead of the drone's nearest path point, m.
+        success_radius: the task succeeds when the drone is this close to the path's end, m.
+        map: the lidar voxel cache the walk is checked against.
+    """
+
+    length: tuple[float, float] = (20.0, 30.0)
+    min_voxels: int = 20
+    attempts: int = 10
+    momentum: float = 4.0
+    height: tuple[float, float] = (1.5, 4.5)
+    knot_every: int = 3
+    lookahead: float = 3.0
+    success_radius: float = 1.5
+    map: MapConfig = field(default_factory=MapConfig)
+
+    def __post_init__(self) -> None:
+        check_range(self, "length")
+        check_range(self, "height")
+        check_positive(self, "min_voxels", "attempts", "knot_every", "lookahead", "success_radius")
+        if self.momentum < 0:
+            raise ConfigError(f"ChaseConfig.momentum={self.momentum!r} must be >= 0")
+
+
+def random_walk(
+    vmap: VoxelMap,
+    start: NDArray[np.float64],
+    heading: float,
+    length: float,
+    rng: np.random.Generator,
+    config: ChaseConfig,
+    bounds: tuple[float, float, float, float],
+) -> NDArray[np.float64] | None:
+    """A walk with momentum over free, unvisited voxels from the drone's voxel, first stepping
+    along ``heading`` (rad), until its polyline reaches ``length`` m. Returns the voxel centres
+    ``(P, 3)`` m, or None when it gets stuck before ``config.min_voxels`` voxels and the
+    shortest allowed length."""
+    vs = vmap.voxel_size
+    cur = np.rint(start / vs) * vs
+    cur[2] = np.clip(cur[2], config.height[0], config.height[1])
+    walk = [cur.copy()]
+    visited = {tuple(np.rint(cur / vs).astype(int))}
+    direction = np.array([np.cos(heading), np.sin(heading), 0.0])
+    travelled = 0.0
+    xmin, xmax, ymin, ymax = bounds
+    while travelled < length:
+        nxt = cur + _MOVES * vs
+        unit = _MOVES / np.linalg.norm(_MOVES, axis=1, keepdims=True)
+        cos = unit @ direction
+        ok = (cos > 0.2) & (nxt[:, 2] >= config.height[0]) & (nxt[:, 2] <= config.height[1])
+        ok &= (nxt[:, 0] > xmin) & (nxt[:, 0] < xmax) & (nxt[:, 1] > ymin) & (nxt[:, 1] < ymax)
+        keys = np.rint(nxt / vs).astype(int)
+        ok &= np.array([tuple(k) not in visited for k in keys])
+        if ok.any():
+            ok[ok] = ~vmap.occupied(nxt[ok])
+        if not ok.any():
+            long_enough = len(walk) >= config.min_voxels and travelled >= config.length[0]
+            return np.array(walk) if long_enough else None
+        weight = np.where(ok, np.exp(config.momentum * (cos - 1.0)), 0.0)
+        pick = int(rng.choice(len(weight), p=weight / weight.sum()))
+        step = nxt[pick] - cur
+        travelled += float(np.linalg.norm(step))
+        direction = 0.7 * direction + 0.3 * step / np.linalg.norm(step)
+        direction /= np.linalg.norm(direction)
+        cur = nxt[pick]
+        visited.add(tuple(keys[pick]))
+        walk.append(cur.copy())
+    return np.array(walk) if len(walk) >= config.min_voxels else None
+
+
+@register_task("chase")
+class ChaseTask(NavTask):
+    """The cube rides the pure-pursuit look-ahead point (``lookahead`` m ahead of the drone's
+    nearest point) of a 20-30 m spline from a random walk with momentum over free, unvisited
+    voxels of the initial lidar map; the path is fixed for the episode (:attr:`route`). Success:
+    the drone within ``success_radius`` of the path's end. Phase is always 0."""
+
+    name = "chase"
+
+    def __init__(self, config: ChaseConfig | None = None) -> None:
+        super().__init__(config or ChaseConfig())
+        self.pursuit: PurePursuit | None = None
+        self.attempts_used = 0
+
+    def place(self, env: Any, rng: np.random.Generator) -> None:
+        cfg: ChaseConfig = self.config
+        start = np.asarray(env.position, dtype=np.float64)
+        for attempt in range(1, cfg.attempts + 1):
+            length = float(rng.uniform(*cfg.length))
+            walk = random_walk(self.vmap, start, float(env.yaw), length, rng, cfg, env.world.bounds)
+            if walk is None:
+                continue
+            knots = np.concatenate([[start], walk[1:-1][cfg.knot_every - 1 :: cfg.knot_every], walk[-1:]])
+            path = SplinePath(knots)
+            if self.vmap.occupied(path.samples[path.s > 1.0]).any():
+                continue
+            self.attempts_used = attempt
+            self.route = path
+            break
+        if self.route is None:
+            self.failure = "no-path"
+            self.attempts_used = cfg.attempts
+            return
+        pursuit_cfg = PursuitConfig(min_lookahead=cfg.lookahead, lookahead_time=1e-9, speed=1.0,
+                                    min_speed=1.0)
+        self.pursuit = PurePursuit(pursuit_cfg)
+        self.pursuit.set_path(self.route, start)
+        self._move_cube(env)
+
+    def _move_cube(self, env: Any) -> None:
+        assert self.pursuit is not None
+        cube = self.pursuit.lookahead_point(np.asarray(env.position, dtype=np.float64))
+        env.set_marker(TARGET, cube)
+        self.face = cube
+        self.goal = cube
+
+    def progress(self, env: Any) -> float:
+        assert self.route is not None
+        self._move_cube(env)
+        if np.linalg.norm(np.asarray(env.position) - self.route.end) < self.config.success_radius:
+            self.success = True
+            return 1.0
+        return 0.0
+
+    def info(self) -> dict[str, Any]:
+        out = super().info()
+        out["path_attempts"] = self.attempts_used
+        return out

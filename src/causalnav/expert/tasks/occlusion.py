@@ -1,0 +1,65 @@
+"""`occlusion`: the static task with the target hidden behind an obstacle at the start."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from causalnav.expert.tasks.static import StaticConfig, StaticTask
+from causalnav.sim.tasks import register_task
+
+#: sideways offsets (m) of the view points from which a hidden target must be in sight
+LATERAL_OFFSETS = (4.0, -4.0, 8.0, -8.0)
+
+
+@register_task("occlusion")
+class OcclusionTask(StaticTask):
+    """Like ``static`` (same placement rules and success test), but the target is chosen
+    among the free voxels in the camera frustum whose line of sight from the camera is blocked
+    by a lidar voxel, yet in sight from a free point 4-8 m to the side of the start: it starts
+    hidden behind an obstacle and comes into view on the way. When
+    no hidden voxel exists in view, placement fails with ``"no-occluded-target"``. The expert
+    does not keep it in sight while planning. ``occluded_at_start`` is reported in ``info``."""
+
+    name = "occlusion"
+    keep_visible = False
+
+    def __init__(self, config: StaticConfig | None = None) -> None:
+        super().__init__(config)
+        self.occluded_at_start = False
+        self._start: NDArray[np.float64] | None = None
+
+    def choose(self, candidates: NDArray[np.float64], sight: NDArray[np.bool_]) -> int | None:
+        for i in np.flatnonzero(~sight):
+            if self._seen_from_aside(candidates[i]):
+                self.occluded_at_start = True
+                return int(i)
+        self.occluded_at_start = False
+        return None
+
+    def _seen_from_aside(self, target: NDArray[np.float64]) -> bool:
+        """A hidden target must be in sight from a free point a few metres to the side of the
+        start (so it lies behind an obstacle, not inside one the lidar saw only from the front)."""
+        assert self._start is not None
+        d = target[:2] - self._start[:2]
+        side = np.array([-d[1], d[0], 0.0]) / max(float(np.linalg.norm(d)), 1e-9)
+        for offset in LATERAL_OFFSETS:
+            view = self._start + offset * side
+            if not self.vmap.occupied(view[None])[0] and self.vmap.segment_free(
+                self._start, view
+            ) and self.vmap.segment_free(view, target, inflation=0):
+                return True
+        return False
+
+    def place(self, env: Any, rng: np.random.Generator) -> None:
+        self._start = np.asarray(env.position, dtype=np.float64)
+        super().place(env, rng)
+        if self.failure is not None:
+            self.failure = "no-occluded-target"
+
+    def info(self) -> dict[str, Any]:
+        out = super().info()
+        out["occluded_at_start"] = self.occluded_at_start
+        return out

@@ -1,0 +1,102 @@
+"""`static`: navigate to a red cube on a random free voxel in view (paper: "Navigation to Static
+Target")."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from causalnav.expert.tasks.base import (
+    MapConfig,
+    NavTask,
+    camera_view,
+    check_positive,
+    check_range,
+    in_frustum,
+    sample_view_candidates,
+)
+from causalnav.expert.voxel_map import VoxelMap
+from causalnav.sim.tasks import register_task
+
+TARGET = 0  # marker index of the red cube
+
+
+@dataclass(frozen=True)
+class StaticConfig:
+    """Target placement and success test of the static (and occlusion) task.
+
+    Attributes:
+        distance: horizontal distance of the target from the drone at the start, (low, high) m
+            (the paper: less than 25 m).
+        height: target height above the ground, (low, high) m.
+        success_radius: the task succeeds when the drone is this close to the target, m.
+        frustum_margin: the target projects at least this fraction of the image side inside
+            the image edges at the start.
+        candidates: random voxels tried per placement.
+        map: the lidar voxel cache used for placement (and by the expert).
+    """
+
+    distance: tuple[float, float] = (8.0, 24.0)
+    height: tuple[float, float] = (1.5, 4.0)
+    success_radius: float = 1.5
+    frustum_margin: float = 0.15
+    candidates: int = 600
+    map: MapConfig = field(default_factory=MapConfig)
+
+    def __post_init__(self) -> None:
+        check_range(self, "distance")
+        check_range(self, "height")
+        check_positive(self, "success_radius", "candidates")
+
+
+def visible_free_targets(
+    env: Any, rng: np.random.Generator, config: StaticConfig, vmap: VoxelMap
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """Random free voxels ``(N, 3)`` m in front of the drone (in the camera frustum, free in
+    the inflated map) and whether each has a clear line of sight from the camera ``(N,)``."""
+    cand = sample_view_candidates(env, rng, config.candidates, config.distance, config.height, vmap)
+    cand = cand[~vmap.occupied(cand)]
+    cand = cand[in_frustum(env, cand, config.frustum_margin)]
+    cam, _ = camera_view(env)
+    sight = np.array([vmap.segment_free(cam, c, inflation=0) for c in cand], dtype=bool)
+    return cand, sight
+
+
+@register_task("static")
+class StaticTask(NavTask):
+    """Red cube on a random free voxel < 25 m away, in the camera frustum, with a clear line of
+    sight through the lidar map; success within ``success_radius`` of it. Phase is always 0."""
+
+    name = "static"
+    keep_visible = True
+
+    def __init__(self, config: StaticConfig | None = None) -> None:
+        super().__init__(config or StaticConfig())
+        self.target: NDArray[np.float64] | None = None
+
+    def choose(self, candidates: NDArray[np.float64], sight: NDArray[np.bool_]) -> int | None:
+        """Index of the candidate to use (first one in sight), or None."""
+        hits = np.flatnonzero(sight)
+        return int(hits[0]) if hits.size else None
+
+    def place(self, env: Any, rng: np.random.Generator) -> None:
+        cand, sight = visible_free_targets(env, rng, self.config, self.vmap)
+        pick = self.choose(cand, sight)
+        if pick is None:
+            self.failure = "no-target"
+            self.target = None
+            return
+        self.target = cand[pick].copy()
+        env.set_marker(TARGET, self.target)
+        self.goal = self.target
+        self.face = self.target
+
+    def progress(self, env: Any) -> float:
+        assert self.target is not None
+        if np.linalg.norm(np.asarray(env.position) - self.target) < self.config.success_radius:
+            self.success = True
+            return 1.0
+        return 0.0
