@@ -29,6 +29,21 @@ class Scene:
     masks: dict[str, np.ndarray]
     sky: np.ndarray
 
+    @staticmethod
+    def luminance(rgb: np.ndarray) -> np.ndarray:
+        """Luma (H, W) float64 in 0-255 of an RGB image."""
+        return rgb.astype(np.float64) @ np.array([0.299, 0.587, 0.114])
+
+    def contrast(self, rgb: np.ndarray, box: str) -> float:
+        """RMS contrast (std of luma, 0-255) of ``rgb`` inside a box's mask shrunk by one pixel."""
+        from scipy.ndimage import binary_erosion
+
+        return float(self.luminance(rgb)[binary_erosion(self.masks[box])].std())
+
+    def retained(self, rgb: np.ndarray, box: str) -> float:
+        """Fraction of the clear frame's contrast on ``box`` that ``rgb`` keeps."""
+        return self.contrast(rgb, box) / self.contrast(self.rgb, box)
+
 
 def _xml(size: int) -> str:
     boxes = "".join(
@@ -85,3 +100,9 @@ def scene() -> Scene:
     for arr in (s.rgb, s.depth):
         arr.setflags(write=False)
     return s
+
+
+@pytest.fixture(scope="session")
+def scene128() -> Scene:
+    """The test scene at 128 x 128 px (for the contact sheet)."""
+    return render_scene(128)

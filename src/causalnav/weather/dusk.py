@@ -93,4 +93,3 @@ class Dusk(Weather):
         std = np.sqrt(self.read_noise**2 + self.shot_noise * img) * np.float32(min(k, 1.0))
         img += rng.standard_normal((h, w, 3), dtype=np.float32) * std
         return to_uint8(img)
-

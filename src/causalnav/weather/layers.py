@@ -39,7 +39,9 @@ def splat(
     return layer.reshape(h, w).astype(np.float32)
 
 
-def blend_towards(img: np.ndarray, colour: np.ndarray | tuple[float, ...], alpha: np.ndarray) -> None:
+def blend_towards(
+    img: np.ndarray, colour: np.ndarray | tuple[float, ...], alpha: np.ndarray
+) -> None:
     """In place: ``img += (colour - img) * alpha`` for float32 img (H, W, 3), alpha (H, W) in [0, 1]."""
     c = np.asarray(colour, dtype=np.float32)
     a = alpha[..., None]

@@ -35,8 +35,8 @@ class MotionBlur(Weather):
     """
 
     speed_mps: float = 8.0
-    exposure_s: float = 1.0 / 30.0
-    shake_px: float = 4.0
+    exposure_s: float = 0.05
+    shake_px: float = 6.0
     samples: int = 8
 
     def _validate(self) -> None:

@@ -103,7 +103,9 @@ class Rain(Weather):
         fall = t[None, :] * length[:, None]  # (n, S) pixels fallen along each streak
         per_sample = np.minimum(1.0, length / (samples - 1))  # pixel coverage of one sample
         weights = (opacity * per_sample)[:, None] * np.sqrt(np.sin(np.pi * t) + 0.05)[None, :]
-        layer = splat(x0[:, None] + self.slant * fall, y0[:, None] + fall, weights, depth, z[:, None])
+        layer = splat(
+            x0[:, None] + self.slant * fall, y0[:, None] + fall, weights, depth, z[:, None]
+        )
         if w >= 128:  # streaks 2 px wide (soft) at 128 px and up, as at 256 px
             layer[:, 1:] += 0.5 * layer[:, :-1]
         return np.minimum(layer, 1.0, out=layer)

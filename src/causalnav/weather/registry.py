@@ -36,7 +36,9 @@ def register_weather(name: str, aliases: tuple[str, ...] = ()) -> Callable[[W], 
             raise ConfigError(f"weather {name!r} is already registered by {_WEATHERS[name]}")
         for alias in (name, *aliases):
             if _key(alias) in _ALIASES:
-                raise ConfigError(f"weather alias {alias!r} is already used by {_ALIASES[_key(alias)]}")
+                raise ConfigError(
+                    f"weather alias {alias!r} is already used by {_ALIASES[_key(alias)]}"
+                )
         cls.name = name
         _WEATHERS[name] = cls
         for alias in (name, *aliases):

@@ -75,15 +75,19 @@ class WeatherWrapper(gym.ObservationWrapper[dict[str, Any], Any, dict[str, Any]]
         self._episode_seed, self._step = episode_seed, 0
         return self.observation(obs), {**info, "weather": self._info()}
 
-    def step(
-        self, action: Any
-    ) -> tuple[dict[str, Any], SupportsFloat, bool, bool, dict[str, Any]]:
+    def step(self, action: Any) -> tuple[dict[str, Any], SupportsFloat, bool, bool, dict[str, Any]]:
         """Step the env and return the next frame under the weather."""
         if self._episode_seed is None:
             raise gym.error.ResetNeeded("call reset() before step() on a WeatherWrapper")
         obs, reward, terminated, truncated, info = self.env.step(action)
         self._step += 1
-        return self.observation(obs), reward, terminated, truncated, {**info, "weather": self._info()}
+        return (
+            self.observation(obs),
+            reward,
+            terminated,
+            truncated,
+            {**info, "weather": self._info()},
+        )
 
     def observation(self, observation: dict[str, Any]) -> dict[str, Any]:
         """A new obs dict with ``image`` replaced; the input dict and arrays are not modified."""
