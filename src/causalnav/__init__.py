@@ -14,3 +14,4 @@ os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
 from causalnav._version import __version__, code_version
 
 __all__ = ["__version__", "code_version"]
+import causalnav.sim.registry  # noqa: F401  registers causalnav/Forest-v0 and causalnav/Neighborhood-v0

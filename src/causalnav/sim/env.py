@@ -33,7 +33,7 @@ from causalnav.sim.tasks import Task, make_task
 #: Sub-streams of the episode seed: `default_rng([episode_seed, stream])`.
 WORLD_STREAM, START_STREAM, TASK_STREAM = 0, 1, 2
 #: Compiled worlds kept per env (each holds its textures and meshes).
-WORLD_CACHE_SIZE = 2
+WORLD_CACHE_SIZE = 3
 SIM_STATE_KEYS = ("qpos", "qvel", "mocap_pos")
 
 
@@ -58,6 +58,8 @@ class CausalNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         drone, lidar, markers: configs of the drone, the lidar and the marker set.
         world_kwargs: extra `WorldSpec` fields (size, density, texture_size).
         merged: build static visuals merged into one mesh per material (False: one geom per object).
+        start_height: (low, high) start altitude range in m.
+        start_clearance: free radius around the start position in m.
         render_mode: None or "rgb_array" (`render()` returns the clear camera image).
     """
 
@@ -66,7 +68,8 @@ class CausalNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     def __init__(self, world: str = "forest", image_size: int = 128, task: str | Task | None = None,
                  drone: DroneConfig | None = None, lidar: LidarConfig | None = None,
                  markers: MarkerConfig | None = None, world_kwargs: dict[str, Any] | None = None,
-                 merged: bool = True, render_mode: str | None = None) -> None:
+                 merged: bool = True, start_height: tuple[float, float] = (1.5, 3.0),
+                 start_clearance: float = 1.5, render_mode: str | None = None) -> None:
         from causalnav.worlds import WORLD_KINDS, WorldSpec
 
         if world not in WORLD_KINDS:
@@ -83,6 +86,13 @@ class CausalNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self.world_kwargs = dict(world_kwargs or {})
         WorldSpec(kind=world, seed=0, **self.world_kwargs)  # validate the fields now
         self.merged = bool(merged)
+        lo, hi = (float(v) for v in start_height)
+        if not 0.3 <= lo <= hi:
+            raise ConfigError(f"start_height={start_height!r} must be (low, high) m with 0.3 <= low <= high")
+        if not (math.isfinite(start_clearance) and start_clearance >= 0.3):
+            raise ConfigError(f"start_clearance={start_clearance!r} must be a distance >= 0.3 m")
+        self.start_height = (lo, hi)
+        self.start_clearance = float(start_clearance)
         self.render_mode = render_mode
         self.task: Task | None = None if task is None else make_task(task)
         cfg = self.drone_config
@@ -180,7 +190,8 @@ class CausalNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
                 raise ConfigError(f"reset option start={options['start']!r} must be 3 finite world coordinates in m")
         else:
             try:
-                start = np.asarray(self.world.sample_free_position(rng), np.float64)
+                start = np.asarray(self.world.sample_free_position(
+                    rng, z_range=self.start_height, clearance=self.start_clearance), np.float64)
             except ConfigError as err:
                 raise ConfigError(
                     f"reset(seed={self.episode_seed}): world seed {world_seed} gives no free start position "
