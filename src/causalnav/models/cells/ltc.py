@@ -140,8 +140,16 @@ class LTCCell(Cell):
         """
         state = source.state_dict() if isinstance(source, nn.Module) else dict(source)
         state = {k.removeprefix("rnn_cell."): v for k, v in state.items()}
-        for mask in ("sparsity_mask", "sensory_sparsity_mask"):
-            if mask in state and not torch.equal(state[mask].to(getattr(self, mask)), getattr(self, mask)):
+        masks = [m for m in ("sensory_sparsity_mask", "sparsity_mask") if m in state]
+        for mask in masks:
+            theirs, mine = state[mask], getattr(self, mask)
+            if tuple(theirs.shape) != tuple(mine.shape):
+                raise ConfigError(
+                    f"ncps {mask} has shape {tuple(theirs.shape)}, this cell expects "
+                    f"{tuple(mine.shape)}; build it with the same in_features and wiring"
+                )
+        for mask in masks:
+            if not torch.equal(state[mask].to(getattr(self, mask)), getattr(self, mask)):
                 raise ConfigError(f"the ncps cell's {mask} differs from this cell's wiring")
         with torch.no_grad():
             for name in _PARAM_NAMES:

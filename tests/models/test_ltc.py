@@ -1,0 +1,159 @@
+"""Our LTC against ncps' LTCCell: same parameters -> same outputs and gradients."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import torch
+from ncps.torch import LTC
+from ncps.torch import LTCCell as NcpsLTCCell
+from ncps.wirings import NCP
+
+from causalnav.errors import ConfigError
+from causalnav.models.cells import ltc_kernel
+from causalnav.models.cells.ltc import _PARAM_NAMES, LTCCell
+
+F = 16  # input features (small, for speed)
+
+
+def paper_wiring(seed: int = 22222) -> NCP:
+    return NCP(12, 32, 3, 4, 4, 4, 6, seed=seed)
+
+
+def make_pair(
+    dtype: torch.dtype, backend: str, implicit: bool = True
+) -> tuple[NcpsLTCCell, LTCCell]:
+    torch.manual_seed(0)
+    ref = NcpsLTCCell(paper_wiring(), F, implicit_param_constraints=implicit).to(dtype)
+    with torch.no_grad():  # move away from the initial values so every parameter matters
+        for name in _PARAM_NAMES:
+            ref._params[name].add_(0.1 * torch.randn_like(ref._params[name]))
+    ours = LTCCell(paper_wiring(), F, implicit_param_constraints=implicit, backend=backend)
+    ours = ours.to(dtype)
+    ours.load_ncps_state(ref)
+    return ref, ours
+
+
+def run_ncps(ref: NcpsLTCCell, x: torch.Tensor, h: torch.Tensor, dt: torch.Tensor):
+    outs = []
+    for t in range(x.shape[1]):
+        y, h = ref(x[:, t], h, dt[:, t : t + 1])
+        outs.append(y)
+    return torch.stack(outs, 1), h
+
+
+def backends() -> list[str]:
+    return ["torch", "kernel"] if ltc_kernel.kernel_available() else ["torch"]
+
+
+@pytest.mark.parametrize("backend", ["torch", "kernel"])
+@pytest.mark.parametrize(("dtype", "tol"), [(torch.float32, 1e-5), (torch.float64, 1e-10)])
+@pytest.mark.parametrize("implicit", [True, False])
+def test_outputs_and_gradients_match_ncps(
+    backend: str, dtype: torch.dtype, tol: float, implicit: bool
+) -> None:
+    assert backend in backends(), "the C++ kernel must build on this machine (needs g++)"
+    ref, ours = make_pair(dtype, backend, implicit)
+    torch.manual_seed(1)
+    b, t = 4, 12
+    x = torch.randn(b, t, F, dtype=dtype, requires_grad=True)
+    h0 = (0.2 * torch.randn(b, 47, dtype=dtype)).requires_grad_()
+    dt = (0.5 + torch.rand(b, t, dtype=dtype)).requires_grad_()
+    weights_y = torch.randn(b, t, 3, dtype=dtype)
+    weights_h = torch.randn(b, 47, dtype=dtype)
+
+    y_ref, h_ref = run_ncps(ref, x, h0, dt)
+    y, h = ours.forward_sequence(x, h0, dt)
+    assert (y - y_ref).abs().max() <= tol
+    assert (h - h_ref).abs().max() <= tol
+
+    def grads(module_params, y, h):
+        loss = (y * weights_y).mean() + (h * weights_h).mean()
+        return torch.autograd.grad(loss, [*module_params, x, h0, dt])
+
+    g_ref = grads([ref._params[n] for n in _PARAM_NAMES], y_ref, h_ref)
+    g_ours = grads([getattr(ours, n) for n in _PARAM_NAMES], y, h)
+    names = [*_PARAM_NAMES, "x", "h0", "dt"]
+    for name, a, b_ in zip(names, g_ref, g_ours, strict=True):
+        assert a.abs().max() > 0 or name in ("vleak",), f"{name} gradient is zero"
+        assert (a - b_).abs().max() <= tol, f"{name}: max abs diff {(a - b_).abs().max():.3g}"
+        # Off-synapse entries get exactly zero, as in ncps.
+        if name in ("w", "mu", "sigma", "erev"):
+            assert torch.all(b_[ours.sparsity_mask == 0] == 0)
+
+
+def test_kernel_and_torch_backends_agree_on_the_paper_size() -> None:
+    torch.manual_seed(2)
+    kern = LTCCell(paper_wiring(), 64, backend="kernel")
+    ref = LTCCell(paper_wiring(), 64, backend="torch")
+    ref.load_state_dict(kern.state_dict())
+    x = torch.randn(8, 64, 64)
+    h0 = torch.zeros(8, 47)
+    dt = torch.ones(8, 64)
+    (y1, _), (y2, _) = kern.forward_sequence(x, h0, dt), ref.forward_sequence(x, h0, dt)
+    assert (y1 - y2).abs().max() <= 1e-5
+
+
+def test_seeded_build_draws_the_same_initial_values_as_ncps() -> None:
+    torch.manual_seed(7)
+    ref = LTC(F, paper_wiring(), batch_first=True).rnn_cell
+    torch.manual_seed(7)
+    ours = LTCCell(paper_wiring(), F)
+    for name in _PARAM_NAMES:
+        torch.testing.assert_close(getattr(ours, name), ref._params[name], rtol=0, atol=0)
+    torch.testing.assert_close(ours.sparsity_mask, ref._params["sparsity_mask"])
+
+
+def test_matches_the_ncps_LTC_sequence_module() -> None:
+    torch.manual_seed(3)
+    ref = LTC(F, paper_wiring(), batch_first=True)
+    ours = LTCCell(paper_wiring(), F)
+    ours.load_ncps_state(ref)  # a whole LTC, keys prefixed "rnn_cell."
+    x = torch.randn(3, 9, F)
+    y_ref, h_ref = ref(x)
+    y, h = ours.forward_sequence(x, torch.zeros(3, 47), torch.ones(3, 9))
+    assert (y - y_ref).abs().max() <= 1e-5 and (h - h_ref).abs().max() <= 1e-5
+
+
+def test_sequence_equals_steps_exactly() -> None:
+    torch.manual_seed(4)
+    cell = LTCCell(paper_wiring(), F)
+    x, dt = torch.randn(2, 7, F), 0.5 + torch.rand(2, 7)
+    y, h_seq = cell.forward_sequence(x, torch.zeros(2, 47), dt)
+    h = torch.zeros(2, 47)
+    for t in range(7):
+        y_t, h = cell(x[:, t], h, dt[:, t])
+        assert (y_t - y[:, t]).abs().max() <= 1e-6
+    assert (h - h_seq).abs().max() <= 1e-6
+
+
+def test_load_ncps_state_rejects_another_wiring() -> None:
+    ref = NcpsLTCCell(paper_wiring(seed=1), F)
+    ours = LTCCell(paper_wiring(), F)
+    with pytest.raises(ConfigError, match="sparsity_mask differs"):
+        ours.load_ncps_state(ref)
+    with pytest.raises(ConfigError, match="shape"):
+        LTCCell(paper_wiring(), F + 1).load_ncps_state(NcpsLTCCell(paper_wiring(), F).state_dict())
+
+
+def test_explicit_constraints_clip_after_a_step() -> None:
+    cell = LTCCell(paper_wiring(), F, implicit_param_constraints=False)
+    with torch.no_grad():
+        cell.w.fill_(-1.0)
+    cell.apply_weight_constraints()
+    assert cell.w.min() == 0.0
+
+
+def test_kernel_builds_into_the_cache_dir(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("CAUSALNAV_CACHE_DIR", str(tmp_path))
+    lib = ltc_kernel._build()
+    built = list((tmp_path / "ltc_kernel").glob("libltc_*.so"))
+    assert len(built) == 1 and hasattr(lib, "ltc_forward_f32")
+    ltc_kernel._build()  # second call reuses the cached library
+    assert list((tmp_path / "ltc_kernel").glob("*")) == built
+
+
+def test_bad_backend_is_a_config_error() -> None:
+    with pytest.raises(ConfigError, match="backend"):
+        LTCCell(paper_wiring(), F, backend="cuda-magic")
