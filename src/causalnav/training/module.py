@@ -106,7 +106,7 @@ class PolicyModule(pl.LightningModule):
             else "no epoch had finished, so there is no checkpoint"
         )
         raise NonFiniteLossError(
-            f"training loss became {float(loss)} at epoch {self.current_epoch}, batch "
+            f"training loss became {float(loss.detach())} at epoch {self.current_epoch}, batch "
             f"{batch_idx} (global step {self.global_step}); training stopped and {kept}. "
             f"Lower the learning rate (lr={self.config.lr}), use precision '32-true' "
             f"(now {self.config.precision!r}), or check the dataset for broken records"

@@ -10,6 +10,7 @@ epoch ends with exactly the weights of an uninterrupted run.
 from __future__ import annotations
 
 import shutil
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -47,7 +48,7 @@ def _trainer(config: TrainConfig, run_dir: Path, callbacks: Sequence[pl.Callback
     )
     loggers = [
         TensorBoardLogger(save_dir=run_dir, name="tensorboard", version="", default_hp_metric=False),
-        CSVLogger(save_dir=run_dir, name="logs", version=""),
+        CSVLogger(save_dir=run_dir, name="logs"),  # logs/version_<attempt>/metrics.csv
     ]
     return pl.Trainer(
         accelerator=_accelerator(config.device), devices=config.devices,
@@ -91,7 +92,7 @@ def train(config: TrainConfig, *, callbacks: Sequence[pl.Callback] = ()) -> Path
         "model_config": policy.config.to_dict(), "dataset": info.to_dict(),
         "code_version": code_version(), "run_dir": str(run_dir),
         "parameters": policy.num_parameters(),
-        "torch_version": torch.__version__, "lightning_version": pl.__version__,
+        "torch_version": str(torch.__version__), "lightning_version": str(pl.__version__),
     }
     if resuming:
         check_resume(checkpoint_meta(last), {
@@ -108,11 +109,14 @@ def train(config: TrainConfig, *, callbacks: Sequence[pl.Callback] = ()) -> Path
 
     module = PolicyModule(config, policy, meta)
     datamodule = WindowDataModule(config, info)
-    trainer = _trainer(config, run_dir, callbacks)
     try:
-        if not resuming:
-            trainer.validate(module, datamodule=datamodule, verbose=False)
-        trainer.fit(module, datamodule=datamodule, ckpt_path=str(last) if resuming else None)
+        with warnings.catch_warnings():
+            # the run folder already holds config.json (and last.ckpt when resuming): expected
+            warnings.filterwarnings("ignore", message=r"Checkpoint directory .* is not empty")
+            trainer = _trainer(config, run_dir, callbacks)
+            if not resuming:
+                trainer.validate(module, datamodule=datamodule, verbose=False)
+            trainer.fit(module, datamodule=datamodule, ckpt_path=str(last) if resuming else None)
     finally:
         torch.use_deterministic_algorithms(deterministic_before[0],
                                            warn_only=deterministic_before[1])

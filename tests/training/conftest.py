@@ -1,4 +1,5 @@
-"""Small learnable datasets for the training tests, written through the real dataset writer.
+"""Fixtures of the training tests: small learnable datasets written through the real dataset
+writer, and a small training config.
 
 The drone flies forward at 2 m/s with a sinusoidal sideways velocity and a fixed heading; each
 image shows a bright blob whose column encodes the sideways velocity of that record, so the
@@ -7,12 +8,16 @@ direction label can be read off the image and training has something to learn.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import pytest
 
 from causalnav.data.schema import CONTROL_RATE_HZ, Episode
 from causalnav.data.store import DatasetWriter
+from causalnav.training import TrainConfig
 
 
 def blob_episode(length: int, image_size: int, seed: int) -> Episode:
@@ -66,3 +71,31 @@ def write_blob_dataset(path: Path, *, episodes: int = 4, length: int = 80, image
         ep_seed = int(np.random.SeedSequence([seed, slot]).generate_state(1)[0])
         writer.write(slot, blob_episode(length, image_size, ep_seed), seed=ep_seed, attempt=0)
     return Path(path)
+
+
+@pytest.fixture(scope="session")
+def make_dataset() -> Callable[..., Path]:
+    """``make_dataset(path, episodes=4, length=80, image_size=32, world=..., task=...)``."""
+    return write_blob_dataset
+
+
+@pytest.fixture(scope="session")
+def blob_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """4 episodes (3 train, 1 val) of 80 records at 32x32 px, static task in a forest."""
+    return write_blob_dataset(tmp_path_factory.mktemp("data") / "static-forest")
+
+
+@pytest.fixture
+def small_config(blob_dataset: Path, tmp_path: Path) -> Callable[..., TrainConfig]:
+    """``small_config(**changes)``: an LSTM on 16-step windows, 4 batches of 4 per epoch."""
+
+    def make(**changes: Any) -> TrainConfig:
+        base: dict[str, Any] = dict(
+            model="lstm", data=str(blob_dataset), seed=0, epochs=2, window=16, stride=4,
+            batch_size=4, limit_train_batches=4, out=str(tmp_path / "runs"),
+            progress_bar=False, in_memory=True,
+        )
+        base.update(changes)
+        return TrainConfig(**base)
+
+    return make

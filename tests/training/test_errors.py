@@ -1,0 +1,73 @@
+"""Bad input gives errors that name the bad value and say what is allowed."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+import torch
+
+from causalnav.errors import ConfigError, DataError
+from causalnav.training import TrainConfig, load_policy, read_dataset_info, train
+from causalnav.training.checkpoints import read_checkpoint
+
+
+def test_unknown_model_lists_the_known_ones(small_config: Callable[..., TrainConfig]) -> None:
+    with pytest.raises(ConfigError, match=r"unknown model 'transformer'.*lstm"):
+        train(small_config(model="transformer"))
+
+
+def test_a_path_that_is_not_a_dataset(small_config: Callable[..., TrainConfig],
+                                      tmp_path: Path) -> None:
+    with pytest.raises(DataError, match="does not exist"):
+        train(small_config(data=str(tmp_path / "missing")))
+    (tmp_path / "folder").mkdir()
+    (tmp_path / "folder" / "notes.txt").write_text("hello")
+    with pytest.raises(DataError, match="not a causalnav dataset"):
+        train(small_config(data=str(tmp_path / "folder")))
+
+
+def test_episodes_shorter_than_a_window(small_config: Callable[..., TrainConfig],
+                                        make_dataset: Callable[..., Path], tmp_path: Path) -> None:
+    short = make_dataset(tmp_path / "short", episodes=3, length=64)
+    with pytest.raises(DataError, match=r"65 records a 64-step window needs.*\[64, 64\]"):
+        train(small_config(data=str(short), window=64))
+    read_dataset_info(short).check_window(63)  # 64 records are enough for 63 steps
+
+
+def test_resume_refuses_a_checkpoint_of_another_run(
+    small_config: Callable[..., TrainConfig], make_dataset: Callable[..., Path], tmp_path: Path
+) -> None:
+    run_dir = train(small_config(epochs=1))
+    # same task-world folder, but 48-pixel images: another image size and another dataset
+    bigger = make_dataset(tmp_path / "static-forest-48", episodes=4, image_size=48)
+    with pytest.raises(ConfigError, match=r"cannot resume .*image size: checkpoint has 32, asked for 48"):
+        train(small_config(data=str(bigger), epochs=2))
+    with pytest.raises(ConfigError, match=r"setting lr: checkpoint has 0.0005, asked for 0.001"):
+        train(small_config(epochs=2, lr=1e-3))
+    with pytest.raises(ConfigError, match=r"model config"):
+        train(small_config(epochs=2, model_overrides={"units": 8}))
+    assert read_checkpoint(run_dir / "last.ckpt")["epoch"] == 0  # untouched by the refusals
+
+
+def test_loading_checks_model_and_image_size(small_config: Callable[..., TrainConfig],
+                                             tmp_path: Path) -> None:
+    run_dir = train(small_config(epochs=1))
+    assert load_policy(run_dir, model="lstm", image_size=32).config.name == "lstm"
+    with pytest.raises(ConfigError, match="holds a 'lstm' model, not 'ncp'"):
+        load_policy(run_dir, model="ncp")
+    with pytest.raises(ConfigError, match="trained on 32-pixel images, not 64"):
+        load_policy(run_dir, image_size=64)
+    with pytest.raises(DataError, match="neither a run folder nor a checkpoint"):
+        load_policy(tmp_path / "nowhere")
+    with pytest.raises(DataError, match=r"has no best\.ckpt"):
+        load_policy(tmp_path)
+    junk = tmp_path / "junk.ckpt"
+    junk.write_bytes(b"not a checkpoint")
+    with pytest.raises(DataError, match="cannot be read as a checkpoint"):
+        load_policy(junk)
+    foreign = tmp_path / "foreign.ckpt"
+    torch.save({"state_dict": {}}, foreign)
+    with pytest.raises(DataError, match="not a causalnav training checkpoint"):
+        load_policy(foreign)
