@@ -133,6 +133,12 @@ class CollectConfig:
         if ":" not in self.pilot:
             raise ConfigError(f"pilot={self.pilot!r}; give 'module:function'")
 
+    def resolved_expert(self) -> Any:
+        """``expert``, or ``ExpertConfig()`` when it is ``None`` and the default pilot flies."""
+        if self.expert is None and self.pilot == DEFAULT_PILOT:
+            return _default_expert()
+        return self.expert
+
     def dataset_config(self) -> dict[str, Any]:
         """What identifies the dataset (stored in the manifest; workers and paths excluded)."""
         from causalnav.sim.registry import ENV_WORLDS
@@ -140,7 +146,8 @@ class CollectConfig:
         return {
             "task": self.task, "world": ENV_WORLDS[self.env_id], "env_id": self.env_id,
             "weather": self.weather, "image_size": self.image_size, "seed": self.seed,
-            "episodes": self.episodes, "expert": _as_dict(self.expert), "pilot": self.pilot,
+            "episodes": self.episodes, "expert": _as_dict(self.resolved_expert()),
+            "pilot": self.pilot,
         }
 
 
@@ -248,8 +255,7 @@ def collect(config: CollectConfig) -> Path:
 
     if config.pilot == DEFAULT_PILOT and config.task not in task_names():
         raise ConfigError(f"unknown task {config.task!r}; known tasks: {', '.join(task_names())}")
-    expert = config.expert if config.expert is not None or config.pilot != DEFAULT_PILOT \
-        else _default_expert()
+    expert = config.resolved_expert()
     writer = DatasetWriter(config.out, config.dataset_config(), requested_episodes=config.episodes,
                            val_fraction=config.val_fraction, split_seed=config.seed)
     todo = [k for k in range(config.episodes) if k not in writer.finished_slots]

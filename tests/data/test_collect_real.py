@@ -1,0 +1,94 @@
+"""Collection on the real simulator and expert (tiny: 16 px images, 2 episodes).
+
+One uninterrupted in-process run is the reference; a ``--workers 2`` CLI run in a subprocess is
+killed (with its workers) after its first episode lands and then rerun: the result must equal the
+reference bit for bit, so resuming and the number of workers change nothing.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from causalnav.data.collect import CollectConfig, collect
+from causalnav.data.labels import heading_to_world, yaw_from_quaternion
+from causalnav.data.reader import open_dataset
+from causalnav.data.windows import WindowDataset
+
+ARGS = ["--task", "static", "--world", "forest", "--episodes", "2", "--seed", "3",
+        "--image-size", "16", "--weather", "clear"]
+
+
+def _tree(root: Path) -> dict[str, bytes]:
+    """Every file under ``root`` (relative path -> bytes)."""
+    return {p.relative_to(root).as_posix(): p.read_bytes()
+            for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("real") / "ref"
+    return collect(CollectConfig(task="static", world="forest", episodes=2, seed=3, image_size=16,
+                                 weather="clear", out=out, workers=1, progress=False))
+
+
+def test_expert_episodes_are_stored_with_self_describing_attrs(reference: Path) -> None:
+    ds = open_dataset(reference, verify="full")
+    assert [e.slot for e in ds.entries] == [0, 1]
+    attrs = ds.attrs(0)
+    assert attrs["env_id"] == "causalnav/Forest-v0" and attrs["task"] == "static"
+    assert attrs["image_size"] == 16 and attrs["weather"] == "Clear-v0"
+    assert attrs["episode_seed"] == ds.entry(0).seed
+    assert {"world", "expert", "camera", "code_version"} <= set(attrs)
+    assert ds.config["expert"]["speed"] == attrs["expert"]["speed"]
+
+
+def test_labels_are_unit_vectors_consistent_with_stored_poses(reference: Path) -> None:
+    windows = WindowDataset(reference, "train", window=32, stride=16)
+    raw = open_dataset(reference)
+    assert len(windows) > 0
+    for index in range(len(windows)):
+        slot, start = windows.window_index(index)
+        images, labels = windows[index]
+        assert images.shape == (32, 3, 16, 16)
+        lab = labels.numpy().astype(np.float64)
+        np.testing.assert_allclose(np.linalg.norm(lab, axis=1), 1.0, atol=1e-5)
+        pos = raw.read(slot, "position", start, start + 33)
+        yaw = yaw_from_quaternion(raw.read(slot, "quaternion", start, start + 32))
+        disp = np.diff(pos, axis=0)
+        moving = np.linalg.norm(disp, axis=1) > 1e-6
+        unit = disp[moving] / np.linalg.norm(disp[moving], axis=1, keepdims=True)
+        np.testing.assert_allclose(heading_to_world(lab, yaw)[moving], unit, atol=1e-4)
+
+
+def test_killed_two_worker_collection_resumes_to_the_reference(reference: Path,
+                                                               tmp_path: Path) -> None:
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "causalnav.cli.main", "collect", *ARGS, "--workers", "2",
+           "--no-progress", "--out", str(out)]
+    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 240
+        while time.monotonic() < deadline and proc.poll() is None:
+            groups = list((out / "episodes").glob("0*")) if (out / "episodes").is_dir() else []
+            if groups:
+                break
+            time.sleep(0.05)
+        assert proc.poll() is None, f"collection ended before it could be killed: {proc.stderr}"
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert len(open_dataset(out).entries) < 2  # it really was interrupted
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=400)
+    assert done.returncode == 0, done.stderr
+    assert _tree(out) == _tree(reference)
