@@ -104,6 +104,8 @@ class Weather:
 
     #: The registered versioned id (``"Fog-v0"``); set by `register_weather`.
     name: ClassVar[str] = ""
+    #: Whether `_render` reads the depth (then it gets a clamped float32 copy).
+    uses_depth: ClassVar[bool] = True
 
     def __post_init__(self) -> None:
         check_positive(type(self).__name__, "intensity", self.intensity, allow_zero=True)
@@ -136,10 +138,10 @@ class Weather:
             )
         if self.intensity == 0.0:
             return rgb.copy()
-        return self._render(rgb, clamp_depth(depth), rng)
+        return self._render(rgb, clamp_depth(depth) if self.uses_depth else depth, rng)
 
     def _render(self, rgb: np.ndarray, depth: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """Produce the new uint8 (H, W, 3) image; ``depth`` is already a clamped float32 copy."""
+        """Produce the new uint8 (H, W, 3) image; ``depth`` is a clamped float32 copy if `uses_depth`."""
         raise NotImplementedError(f"{type(self).__name__} must implement _render")
 
     def to_dict(self) -> dict[str, Any]:

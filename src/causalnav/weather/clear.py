@@ -15,5 +15,7 @@ from causalnav.weather.registry import register_weather
 class Clear(Weather):
     """Identity: returns a copy of the image at every intensity."""
 
+    uses_depth = False
+
     def _render(self, rgb: np.ndarray, depth: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         return rgb.copy()

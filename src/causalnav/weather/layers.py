@@ -1,4 +1,4 @@
-"""Vectorised drawing helpers shared by the particle weathers (rain streaks, snow flakes).
+"""Vectorised drawing helpers shared by the particle weathers (rain streaks, drops, snow flakes).
 
 Everything here works on whole arrays of particles at once: no Python loop per particle.
 """
@@ -13,13 +13,13 @@ def splat(
     ys: np.ndarray,
     weights: np.ndarray,
     depth: np.ndarray,
-    particle_depth: np.ndarray,
+    particle_depth: np.ndarray | float,
 ) -> np.ndarray:
     """Accumulate weighted points into an (H, W) float32 layer, hidden behind nearer scenery.
 
     Args:
         xs, ys: pixel coordinates (any matching shapes, float; column and row, 0 = left/top).
-        weights: opacity each point adds, same shape as ``xs``.
+        weights: opacity each point adds, broadcastable to ``xs``.
         depth: scene depth (H, W) metres; a point is drawn only where the scene is farther
             than the point itself.
         particle_depth: distance of each point from the camera in metres (broadcast to ``xs``).
@@ -39,10 +39,36 @@ def splat(
     return layer.reshape(h, w).astype(np.float32)
 
 
-def blend_towards(
+def stamp(
+    xs: np.ndarray,
+    ys: np.ndarray,
+    sprite: np.ndarray,
+    depth: np.ndarray,
+    particle_depth: float,
+) -> np.ndarray:
+    """Draw one sprite (kh, kw) centred at each of the points (N,) into an (H, W) float32 layer.
+
+    Every sprite pixel is hidden where the scene is nearer than ``particle_depth`` metres.
+    """
+    kh, kw = sprite.shape
+    oy = np.arange(kh) - kh // 2
+    ox = np.arange(kw) - kw // 2
+    cx = np.floor(xs)[:, None, None]
+    cy = np.floor(ys)[:, None, None]
+    px = np.broadcast_to(cx + ox[None, None, :], (len(xs), kh, kw))
+    py = np.broadcast_to(cy + oy[None, :, None], (len(xs), kh, kw))
+    return splat(px, py, sprite[None], depth, particle_depth)
+
+
+def blend_sparse(
     img: np.ndarray, colour: np.ndarray | tuple[float, ...], alpha: np.ndarray
 ) -> None:
-    """In place: ``img += (colour - img) * alpha`` for float32 img (H, W, 3), alpha (H, W) in [0, 1]."""
-    c = np.asarray(colour, dtype=np.float32)
-    a = alpha[..., None]
-    img += (c - img) * a
+    """In place: ``img += (colour - img) * alpha`` where ``alpha`` (H, W) in [0, 1] is non-zero.
+
+    ``img`` is float32 (H, W, 3); only the covered pixels are touched (a particle layer covers
+    a small part of the frame, so this is several times cheaper than a full-frame blend).
+    """
+    flat = img.reshape(-1, 3)
+    idx = np.flatnonzero(alpha)
+    a = alpha.ravel()[idx][:, None]
+    flat[idx] += (np.asarray(colour, dtype=np.float32) - flat[idx]) * a

@@ -57,13 +57,16 @@ class MotionBlur(Weather):
         angle = rng.uniform(0.0, 2.0 * np.pi)
         shake_x, shake_y = length * np.cos(angle), length * np.sin(angle)
         cx, cy = (w - 1) / 2.0, (h - 1) / 2.0
-        dx = np.arange(w, dtype=np.float32)[None, :] - np.float32(cx)  # (1, W)
+        dx = np.arange(w, dtype=np.float32)[None, :] - np.float32(cx)  # (1, W) from the centre
         dy = np.arange(h, dtype=np.float32)[:, None] - np.float32(cy)  # (H, 1)
-        acc = np.zeros((h, w, 3), np.float32)
-        for f in np.linspace(-0.5, 0.5, self.samples):  # a few samples, each a whole-image gather
-            grow = 1.0 + np.float32(f) * zoom
-            xs = np.clip(np.rint(cx + dx * grow + f * shake_x), 0, w - 1).astype(np.intp)
-            ys = np.clip(np.rint(cy + dy * grow + f * shake_y), 0, h - 1).astype(np.intp)
-            acc += rgb[ys, xs]
+        path_x = (dx * zoom.astype(np.float32) + np.float32(shake_x)).astype(np.float32)
+        path_y = (dy * zoom.astype(np.float32) + np.float32(shake_y)).astype(np.float32)
+        base_x, base_y = dx + np.float32(cx), dy + np.float32(cy)
+        pixels = rgb.reshape(-1, 3)
+        acc = np.zeros((h * w, 3), np.float32)
+        for f in np.linspace(-0.5, 0.5, self.samples, dtype=np.float32):  # whole-image gathers
+            xs = np.clip(np.rint(base_x + f * path_x), 0, w - 1).astype(np.intp)
+            ys = np.clip(np.rint(base_y + f * path_y), 0, h - 1).astype(np.intp)
+            acc += np.take(pixels, (ys * w + xs).ravel(), axis=0)
         acc /= np.float32(self.samples)
-        return to_uint8(acc)
+        return to_uint8(acc.reshape(h, w, 3))

@@ -32,6 +32,8 @@ class SensorNoise(Weather):
     row_noise: float = 2.5
     stuck_pixels: float = 0.002
 
+    uses_depth = False
+
     def _validate(self) -> None:
         check_positive("SensorNoise", "read_noise", self.read_noise, allow_zero=True)
         check_positive("SensorNoise", "shot_noise", self.shot_noise, allow_zero=True)

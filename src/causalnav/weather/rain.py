@@ -23,8 +23,8 @@ from causalnav.weather.base import (
     check_range,
     to_uint8,
 )
-from causalnav.weather.fog import attenuate, extinction
-from causalnav.weather.layers import blend_towards, splat
+from causalnav.weather.fog import extinction
+from causalnav.weather.layers import blend_sparse, splat
 from causalnav.weather.registry import register_weather
 
 #: Image width the particle counts are given for; counts scale linearly with the width so the
@@ -78,16 +78,31 @@ class Rain(Weather):
         object.__setattr__(self, "drop_depth_m", near_far)
 
     def _render(self, rgb: np.ndarray, depth: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        k = self.intensity
-        img = attenuate(rgb, depth, extinction(self.visibility_m, k), self.airlight)
-        img *= np.float32(1.0 - min(1.0, self.darkening * k))
-        loss = np.float32(min(1.0, self.contrast_loss * k))
-        img += (img.mean(axis=(0, 1), dtype=np.float32) - img) * loss
-        blend_towards(img, self.streak_colour, self.streak_layer(depth, rng))
-        n_drops = rng.poisson(self.lens_drops * k)
+        img = self.haze(rgb, depth)
+        blend_sparse(img, self.streak_colour, self.streak_layer(depth, rng))
+        n_drops = int(rng.poisson(self.lens_drops * self.intensity))
         if n_drops:
             add_lens_drops(img, n_drops, rng)
         return to_uint8(img)
+
+    def haze(self, rgb: np.ndarray, depth: np.ndarray) -> np.ndarray:
+        """Attenuation, darkening and contrast loss, fused into one pass: float32 (H, W, 3).
+
+        ``x = dark * (A + (rgb - A) * t)`` then ``(1 - c) * x + c * mean(x)``, with the frame
+        mean estimated on every 4th pixel in each direction.
+        """
+        k = self.intensity
+        a = np.asarray(self.airlight, np.float32)
+        t = np.exp(depth * np.float32(-extinction(self.visibility_m, k)))  # (H, W)
+        dark = np.float32(1.0 - min(1.0, self.darkening * k))
+        loss = np.float32(min(1.0, self.contrast_loss * k))
+        sub = (rgb[::4, ::4] - a) * t[::4, ::4, None]
+        mean = dark * (a + sub.reshape(-1, 3).mean(axis=0, dtype=np.float32))
+        t *= dark * (1 - loss)
+        img = np.subtract(rgb, a, dtype=np.float32)
+        img *= t[..., None]
+        img += dark * (1 - loss) * a + loss * mean
+        return img
 
     def streak_layer(self, depth: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Opacity (H, W) float32 in [0, 1] of this frame's rain streaks over ``depth`` (metres)."""
@@ -115,30 +130,30 @@ def add_lens_drops(img: np.ndarray, count: int, rng: np.random.Generator) -> Non
     """In place: draw ``count`` water drops on the lens of float32 img (H, W, 3).
 
     Each drop is a soft disc showing a blurred, inverted, wider view of the scene around it
-    (a drop acts as a small fish-eye lens).
+    (a drop acts as a small fish-eye lens). All drops are drawn as one (D, K, K) stack.
     """
     h, w, _ = img.shape
     side = min(h, w)
-    cx = rng.uniform(0, w, count)
-    cy = rng.uniform(0, h, count)
-    r = np.maximum(1.5, rng.uniform(0.025, 0.06, count) * side)
-    gx = (np.arange(w, dtype=np.float32)[None, :] - cx[:, None]) / r[:, None]  # (D, W)
-    gy = (np.arange(h, dtype=np.float32)[None, :] - cy[:, None]) / r[:, None]  # (D, H)
-    d2 = gy[:, :, None] ** 2 + gx[:, None, :] ** 2  # (D, H, W)
-    nearest = np.argmin(d2, axis=0)  # (H, W) index of the closest drop
-    d2_near = np.take_along_axis(d2, nearest[None], axis=0)[0]
-    alpha = np.clip((1.0 - d2_near) * 4.0, 0.0, 1.0).astype(np.float32)
-    if not alpha.any():
-        return
-    rows, cols = np.nonzero(alpha)
-    j = nearest[rows, cols]
-    src_x = np.clip(np.rint(cx[j] - 2.0 * (cols - cx[j])), 0, w - 1).astype(np.intp)
-    src_y = np.clip(np.rint(cy[j] - 2.0 * (rows - cy[j])), 0, h - 1).astype(np.intp)
-    blurred = uniform_filter(img, size=(max(3, side // 24), max(3, side // 24), 1))
-    inside = np.zeros_like(img)
-    inside[rows, cols] = blurred[src_y, src_x] * 1.08 + 6.0
-    alpha *= 0.9
-    img += (inside - img) * alpha[..., None]
+    cx = rng.uniform(0, w, count)[:, None, None]
+    cy = rng.uniform(0, h, count)[:, None, None]
+    r = np.maximum(1.5, rng.uniform(0.025, 0.06, count) * side)[:, None, None]
+    half = int(np.ceil(r.max()))
+    off = np.arange(-half, half + 1, dtype=np.float64)
+    px = np.floor(cx) + off[None, None, :]  # (D, 1, K) pixel columns of each drop's window
+    py = np.floor(cy) + off[None, :, None]  # (D, K, 1)
+    d2 = ((px - cx) ** 2 + (py - cy) ** 2) / r**2  # (D, K, K)
+    alpha = np.clip((1.0 - d2) * 4.0, 0.0, 1.0) * 0.9
+    src_x = np.clip(np.rint(cx - 2.0 * (px - cx)), 0, w - 1).astype(np.intp)
+    src_y = np.clip(np.rint(cy - 2.0 * (py - cy)), 0, h - 1).astype(np.intp)
+    view = img[src_y, src_x]  # (D, K, K, 3) inverted, 2x wider view behind each drop
+    blur = max(3, side // 24)
+    view = uniform_filter(view, size=(1, blur, blur, 1), mode="nearest") * 1.08 + 6.0
+    shape = alpha.shape
+    px, py = np.broadcast_to(px, shape), np.broadcast_to(py, shape)
+    keep = (alpha > 0) & (px >= 0) & (px < w) & (py >= 0) & (py < h)
+    ys, xs = py[keep].astype(np.intp), px[keep].astype(np.intp)
+    a = alpha[keep][:, None].astype(np.float32)
+    img[ys, xs] += (view[keep] - img[ys, xs]) * a
 
 
 @register_weather("LightRain-v0", aliases=("light-rain",))

@@ -11,7 +11,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import gaussian_filter
 
 from causalnav.errors import ConfigError
 from causalnav.weather.base import (
@@ -22,7 +21,7 @@ from causalnav.weather.base import (
     to_uint8,
 )
 from causalnav.weather.fog import attenuate, extinction
-from causalnav.weather.layers import blend_towards, splat
+from causalnav.weather.layers import blend_sparse, stamp
 from causalnav.weather.registry import register_weather
 
 #: Smallest blur radius (pixels) a flake is drawn with; smaller flakes are drawn fainter.
@@ -79,7 +78,7 @@ class Snow(Weather):
         k = self.intensity
         img = attenuate(rgb, depth, extinction(self.visibility_m, k), self.airlight)
         img += (np.float32(255.0) - img) * np.float32(min(1.0, self.whitening * k))
-        blend_towards(img, self.flake_colour, self.flake_layer(depth, rng))
+        blend_sparse(img, self.flake_colour, self.flake_layer(depth, rng))
         return to_uint8(img)
 
     def flake_layer(self, depth: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -89,13 +88,23 @@ class Snow(Weather):
         counts = rng.poisson(self.flakes * self.intensity * depths / depths.sum())
         alpha = np.zeros((h, w), np.float32)
         for z, n in zip(depths, counts, strict=True):  # a few planes, each drawn as one array
-            radius = self.flake_size * h / z
-            sigma = max(MIN_SIGMA_PX, radius / 1.5)
-            # weight so the blurred peak equals the opacity; sub-pixel flakes fade with area
-            peak = self.flake_opacity * min(1.0, (radius / 1.5 / MIN_SIGMA_PX) ** 2)
-            weight = peak * 2.0 * np.pi * sigma * sigma * self.fall_stretch
-            xs = rng.uniform(0, w, n)
-            ys = rng.uniform(0, h, n)
-            points = splat(xs, ys, np.full(n, weight), depth, np.float32(z))
-            alpha += gaussian_filter(points, sigma=(sigma * self.fall_stretch, sigma), truncate=3.0)
+            if n == 0:
+                continue
+            xs, ys = rng.uniform(0, w, n), rng.uniform(0, h, n)
+            alpha += stamp(xs, ys, self.flake_sprite(h, float(z)), depth, float(z))
         return np.minimum(alpha, 1.0, out=alpha)
+
+    def flake_sprite(self, height: int, z: float) -> np.ndarray:
+        """Opacity (kh, kw) float32 of one flake at ``z`` metres in an image ``height`` px tall.
+
+        A Gaussian of radius ``flake_size * height / z`` stretched vertically by the fall;
+        flakes below half a pixel keep a half-pixel blur and fade with their area instead.
+        """
+        sigma = self.flake_size * height / z / 1.5
+        peak = self.flake_opacity * min(1.0, (sigma / MIN_SIGMA_PX) ** 2)
+        sigma = max(sigma, MIN_SIGMA_PX)
+        sx, sy = sigma, sigma * self.fall_stretch
+        ox = np.arange(-int(np.ceil(3 * sx)), int(np.ceil(3 * sx)) + 1)
+        oy = np.arange(-int(np.ceil(3 * sy)), int(np.ceil(3 * sy)) + 1)
+        g = np.exp(-0.5 * ((oy[:, None] / sy) ** 2 + (ox[None, :] / sx) ** 2))
+        return (peak * g).astype(np.float32)
