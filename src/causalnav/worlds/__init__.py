@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import causalnav  # noqa: F401  (sets MUJOCO_GL before mujoco is imported)
 from causalnav.worlds import forest as _forest  # noqa: F401  (registers "forest")
+from causalnav.worlds import neighborhood as _neighborhood  # noqa: F401  (registers it)
 from causalnav.worlds.obstacles import CATEGORIES, Obstacles
 from causalnav.worlds.registry import (
     WORLD_IDS,

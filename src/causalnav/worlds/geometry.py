@@ -84,12 +84,14 @@ def frustum(
     *,
     rot: np.ndarray | None = None,
     uv_offset: tuple[float, float] = (0.0, 0.0),
-    uv_scale: float = 0.5,
+    uv_scale: float | tuple[float, float] = 0.5,
     caps: bool = False,
 ) -> MeshPart:
     """Open (or capped) truncated cone along local +z from ``pos``; ``r_top`` may be 0 (a cone).
 
-    Texture wraps around once per ``1/uv_scale`` metres of circumference and height.
+    A scalar ``uv_scale`` (per metre) wraps the texture a whole number of times around the
+    circumference (seamless); a ``(u, v)`` pair maps circumference and height metres directly
+    (for colour-band textures, where a tiny u scale keeps one colour).
     """
     ang = np.linspace(0.0, 2 * np.pi, sides + 1)
     ring = np.stack([np.cos(ang), np.sin(ang), np.zeros_like(ang)], axis=1)
@@ -97,9 +99,14 @@ def frustum(
     top = ring * [r_top, r_top, 0.0] + [0.0, 0.0, height]
     verts = np.concatenate([bottom, top], axis=0)
     circ = 2 * np.pi * max(r_bottom, 1e-3)
-    u = ang / (2 * np.pi) * max(1.0, round(circ * uv_scale))
+    if isinstance(uv_scale, tuple):
+        su, sv = uv_scale
+        u = ang / (2 * np.pi) * circ * su
+    else:
+        su = sv = uv_scale
+        u = ang / (2 * np.pi) * max(1.0, round(circ * su))
     uv = np.concatenate(
-        [np.stack([u, np.zeros_like(u)], 1), np.stack([u, np.full_like(u, height * uv_scale)], 1)]
+        [np.stack([u, np.zeros_like(u)], 1), np.stack([u, np.full_like(u, height * sv)], 1)]
     )
     n = sides + 1
     k = np.arange(sides)
@@ -185,10 +192,14 @@ def box(
     *,
     rot: np.ndarray | None = None,
     uv_offset: tuple[float, float] = (0.0, 0.0),
-    uv_scale: float = 0.5,
+    uv_scale: float | tuple[float, float] = 0.5,
     skip_bottom: bool = True,
 ) -> MeshPart:
-    """Box of half extents ``half`` centred at ``pos``, flat-shaded (4 vertices per face)."""
+    """Box of half extents ``half`` centred at ``pos``, flat-shaded (4 vertices per face).
+
+    Side faces map texture u along the horizontal edge and v along z (metres times
+    ``uv_scale``, a scalar or ``(u, v)`` pair); the top face maps (x, y).
+    """
     h = np.asarray(half, dtype=np.float64)
     verts, faces, uvs = [], [], []
     for axis, sign in _BOX_FACES:
@@ -219,7 +230,7 @@ def gable_roof(
     *,
     rot: np.ndarray | None = None,
     uv_offset: tuple[float, float] = (0.0, 0.0),
-    uv_scale: float = 0.5,
+    uv_scale: float | tuple[float, float] = 0.5,
     hip: float = 0.0,
 ) -> MeshPart:
     """Roof on a rectangle (eaves at ``pos`` z), ridge along local x, ``height`` above the eaves.
@@ -278,3 +289,22 @@ def fan(
     verts_a = np.asarray(verts)
     uv = (verts_a[:, :2] - base[:2]) * 0.8 + np.asarray(uv_offset)
     return MeshPart(verts_a, np.asarray(faces, np.int32), uv)
+
+
+def quad(
+    centre: Sequence[float],
+    u: Sequence[float],
+    v: Sequence[float],
+    *,
+    uv_offset: tuple[float, float] = (0.0, 0.0),
+    uv_scale: float | tuple[float, float] = 0.5,
+) -> MeshPart:
+    """Rectangle ``centre +- u +- v`` (half-edge vectors, metres), facing ``u x v``.
+
+    Texture u runs along ``u``, v along ``v`` (metres times ``uv_scale``, scalar or pair).
+    """
+    c, a, b = (np.asarray(x, dtype=np.float64) for x in (centre, u, v))
+    verts = np.stack([c - a - b, c + a - b, c + a + b, c - a + b])
+    la, lb = np.linalg.norm(a), np.linalg.norm(b)
+    uv = np.array([[-la, -lb], [la, -lb], [la, lb], [-la, lb]]) * uv_scale + np.asarray(uv_offset)
+    return MeshPart(verts, np.array([[0, 1, 2], [0, 2, 3]], np.int32), uv)

@@ -135,13 +135,27 @@ def _concrete(rng: np.random.Generator, size: int) -> np.ndarray:
     return rgb * _stripes(rng, size, 2, 0, 0.25)[..., None] * _stripes(rng, size, 2, 1, 0.25)[..., None]
 
 
+def _swatches(rng: np.random.Generator, size: int, palette: Palette, axis: int = 1,
+              count: int = 8, jitter: float = 0.06) -> np.ndarray:
+    """``(S, S, 3)``: ``count`` bands of constant colour across ``axis`` (1 = along u, columns;
+    0 = along v, rows), each a palette colour with a small random shade.
+
+    An object whose texture coordinates stay inside one band (tiny scale along ``axis``) gets
+    one clean colour; objects with different offsets get different colours.
+    """
+    pal = np.asarray(palette, dtype=np.float64)
+    colours = pal[rng.integers(0, len(pal), count)] * rng.uniform(1 - jitter, 1 + jitter, (count, 3))
+    band = (np.arange(size) * count) // size
+    rgb = colours[band]  # (S, 3)
+    return np.broadcast_to(rgb[None, :, :] if axis == 1 else rgb[:, None, :], (size, size, 3)).copy()
+
+
 def _siding(rng: np.random.Generator, size: int) -> np.ndarray:
     paint = [(0.95, 0.93, 0.86), (0.85, 0.78, 0.6), (0.55, 0.66, 0.78), (0.93, 0.87, 0.55),
-             (0.62, 0.7, 0.6), (0.8, 0.8, 0.82), (0.7, 0.6, 0.5)]
-    drift = _stretch(periodic_noise(rng, size, 4))
-    base = _ramp(drift, paint)
-    detail = 0.9 + 0.1 * _stretch(fbm(rng, size, 16, 3))
-    return base * detail[..., None] * _stripes(rng, size, 16, 0, 0.18)[..., None]
+             (0.62, 0.7, 0.6), (0.8, 0.8, 0.82), (0.7, 0.6, 0.5), (0.9, 0.75, 0.7)]
+    base = _swatches(rng, size, paint)
+    detail = 0.93 + 0.07 * _stretch(fbm(rng, size, 16, 3))
+    return base * detail[..., None] * _stripes(rng, size, 16, 0, 0.22)[..., None]
 
 
 def _brick(rng: np.random.Generator, size: int) -> np.ndarray:
@@ -158,13 +172,26 @@ def _brick(rng: np.random.Generator, size: int) -> np.ndarray:
 
 
 def _shingles(rng: np.random.Generator, size: int, palette: Palette) -> np.ndarray:
-    rgb = _make(rng, size, palette, [(0.8, 0.8, 0.8), (1.1, 1.05, 1.0)], base_cells=4, grain=0.3)
-    return rgb * _stripes(rng, size, 24, 0, 0.35)[..., None]
+    base = _swatches(rng, size, palette, jitter=0.1)
+    grain = 0.8 + 0.4 * _stretch(fbm(rng, size, 16, 3))
+    rows = (np.arange(size) * 24) // size
+    shift = (rng.random(24)[rows] * size).astype(int)  # staggered tabs per row
+    tabs = ((np.arange(size)[None, :] + shift[:, None]) % (size // 12)) < 2
+    rgb = base * grain[..., None] * _stripes(rng, size, 24, 0, 0.35)[..., None]
+    return rgb * (1.0 - 0.3 * tabs[..., None])
 
 
 def _paint(rng: np.random.Generator, size: int, palette: Palette) -> np.ndarray:
-    drift = _stretch(periodic_noise(rng, size, 4))
-    return _ramp(drift, palette) * (0.95 + 0.05 * rng.random((size, size, 1)))
+    return _swatches(rng, size, palette, jitter=0.04) * (0.96 + 0.04 * rng.random((size, size, 1)))
+
+
+def _boards(rng: np.random.Generator, size: int, palette: Palette) -> np.ndarray:
+    """Vertical boards (gaps along u) whose colour changes in bands along v."""
+    base = _swatches(rng, size, palette, axis=0, jitter=0.05)
+    streaks = _stretch(periodic_noise(rng, size, 32))
+    grain = 0.85 + 0.15 * np.repeat(streaks[:1], size, axis=0)
+    gaps = ((np.arange(size) * 16) % size) < max(1, size // 64)
+    return base * grain[..., None] * (1.0 - 0.45 * gaps)[None, :, None]
 
 
 def _plain(rng: np.random.Generator, size: int, palette: Palette, grain: float = 0.15) -> np.ndarray:
@@ -188,13 +215,17 @@ TEXTURES: dict[str, Callable[[np.random.Generator, int], np.ndarray]] = {
     "concrete": _concrete,
     "siding": _siding,
     "brick": _brick,
-    "roof": lambda r, s: _shingles(r, s, [(0.12, 0.12, 0.13), (0.25, 0.22, 0.2), (0.35, 0.3, 0.26)]),
-    "red_roof": lambda r, s: _shingles(r, s, [(0.4, 0.1, 0.06), (0.6, 0.2, 0.1), (0.7, 0.32, 0.2)]),
+    "roof": lambda r, s: _shingles(r, s, [(0.16, 0.16, 0.17), (0.3, 0.26, 0.22), (0.4, 0.36, 0.3),
+                                          (0.22, 0.26, 0.3), (0.3, 0.3, 0.3)]),
+    "red_roof": lambda r, s: _shingles(r, s, [(0.5, 0.14, 0.08), (0.65, 0.24, 0.12), (0.72, 0.34, 0.2)]),
     "car_paint": lambda r, s: _paint(r, s, [(0.9, 0.9, 0.92), (0.1, 0.1, 0.12), (0.2, 0.3, 0.6),
-                                            (0.6, 0.62, 0.65), (0.15, 0.35, 0.2), (0.75, 0.7, 0.55)]),
-    "red_paint": lambda r, s: _paint(r, s, [(0.55, 0.03, 0.03), (0.8, 0.08, 0.06), (0.7, 0.15, 0.1)]),
+                                            (0.6, 0.62, 0.65), (0.15, 0.35, 0.2), (0.75, 0.7, 0.55),
+                                            (0.35, 0.36, 0.4), (0.85, 0.8, 0.3)]),
+    "red_paint": lambda r, s: _paint(r, s, [(0.55, 0.03, 0.03), (0.8, 0.08, 0.06), (0.7, 0.15, 0.1),
+                                            (0.62, 0.05, 0.12)]),
     "glass": lambda r, s: _plain(r, s, [(0.08, 0.1, 0.14), (0.2, 0.26, 0.34), (0.35, 0.42, 0.5)]),
-    "wood": lambda r, s: _bark(r, s, [(0.4, 0.28, 0.16), (0.55, 0.4, 0.25), (0.85, 0.82, 0.75)]),
+    "wood": lambda r, s: _boards(r, s, [(0.45, 0.3, 0.17), (0.6, 0.45, 0.28), (0.9, 0.88, 0.84),
+                                        (0.5, 0.5, 0.48), (0.35, 0.22, 0.14)]),
     "metal": lambda r, s: _plain(r, s, [(0.25, 0.26, 0.28), (0.4, 0.41, 0.43), (0.55, 0.56, 0.58)]),
     "rubber": lambda r, s: _plain(r, s, [(0.04, 0.04, 0.04), (0.09, 0.09, 0.09), (0.13, 0.13, 0.13)]),
 }

@@ -24,6 +24,7 @@ from causalnav.worlds.textures import texture_bytes
 #: Prefix of every name (texture, material, mesh, geom, light) a world adds to an MjSpec.
 PREFIX = "world_"
 GROUND_GROUP, VISUAL_GROUP, HIDDEN_GROUP = 0, 1, 3
+GROUND_GRID = 10.0  # metres; MuJoCo draws a plane as a grid of this spacing (fine grids are slow)
 
 
 @dataclass(frozen=True)
@@ -171,7 +172,7 @@ class World:
         mjspec.worldbody.add_geom(
             name=f"{PREFIX}ground",
             type=mujoco.mjtGeom.mjGEOM_PLANE,
-            size=[size, size, 0.1],
+            size=[size, size, GROUND_GRID],
             material=f"{PREFIX}{self.ground_material}",
             group=GROUND_GROUP,
             contype=1,
