@@ -157,3 +157,17 @@ def test_kernel_builds_into_the_cache_dir(tmp_path: Path, monkeypatch: pytest.Mo
 def test_bad_backend_is_a_config_error() -> None:
     with pytest.raises(ConfigError, match="backend"):
         LTCCell(paper_wiring(), F, backend="cuda-magic")
+
+
+def test_kernel_computes_low_precision_inputs_in_float32_and_returns_their_dtype() -> None:
+    torch.manual_seed(5)
+    cell = LTCCell(paper_wiring(), F, backend="kernel")
+    x, h0, dt = torch.randn(2, 5, F), torch.zeros(2, 47), torch.ones(2, 5)
+    y32, _ = cell.forward_sequence(x, h0, dt)
+    low = cell.to(torch.bfloat16)
+    x16 = x.to(torch.bfloat16).requires_grad_()
+    y16, h16 = low.forward_sequence(x16, h0.to(torch.bfloat16), dt.to(torch.bfloat16))
+    assert y16.dtype == h16.dtype == torch.bfloat16
+    assert (y16.float() - y32).abs().max() < 5e-2
+    y16.float().sum().backward()
+    assert x16.grad is not None and x16.grad.dtype == torch.bfloat16 and x16.grad.abs().sum() > 0

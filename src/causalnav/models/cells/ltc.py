@@ -29,7 +29,8 @@ from causalnav.models.runner import Cell
 
 __all__ = ["BACKENDS", "LTCCell"]
 
-#: ``auto``: C++ kernel for CPU tensors, PyTorch ops elsewhere; ``kernel``/``torch`` force one.
+#: ``auto``: the C++ kernel when a compiler is available, else PyTorch ops; ``kernel``/``torch``
+#: force one (see :func:`causalnav.models.cells.ltc_kernel.ltc_recurrence`).
 BACKENDS = ("auto", "kernel", "torch")
 
 _INIT_RANGES = {

@@ -18,9 +18,10 @@ Two implementations with the same signature:
 - :func:`ltc_recurrence_torch`: PyTorch ops (any device, autograd), the reference.
 - a C++ kernel with a hand-written backward through the whole sequence, compiled with the
   system C++ compiler on first use (plain C++, no torch headers: about a second) into
-  ``$CAUSALNAV_CACHE_DIR`` or ``~/.cache/causalnav`` and loaded with ``ctypes``. CPU tensors only.
+  ``$CAUSALNAV_CACHE_DIR`` or ``~/.cache/causalnav`` and loaded with ``ctypes``. It runs on the
+  host; tensors on a GPU make a round trip to the CPU.
 
-:func:`ltc_recurrence` picks the kernel for CPU tensors when it is available.
+:func:`ltc_recurrence` picks the kernel whenever it builds (``backend="auto"``).
 """
 
 from __future__ import annotations
@@ -422,9 +423,15 @@ class _Recurrence(torch.autograd.Function):
         assert lib is not None
         b, t, f = u.shape
         n = v0.shape[1]
-        p = LTCWeights(*(w.contiguous() for w in weights))
-        g = LTCWiring(*(x.contiguous() for x in wiring))
-        u, cm_t, v0 = u.contiguous(), cm_t.contiguous(), v0.contiguous()
+        device, dtype = u.device, u.dtype
+        work = torch.float64 if dtype == torch.float64 else torch.float32
+
+        def host(x: torch.Tensor, to: torch.dtype | None = work) -> torch.Tensor:
+            return x.detach().to("cpu", to).contiguous()
+
+        p = LTCWeights(*(host(w) for w in weights))
+        g = LTCWiring(*(host(x, None) for x in wiring))
+        u, cm_t, v0 = host(u), host(cm_t), host(v0)
         ordered = [u, cm_t, p.glv, p.gl, g.ssrc, g.sdst, p.sw, p.smu, p.ssigma, p.serev,
                    g.src, g.dst, p.w, p.mu, p.sigma, p.erev, v0]  # fmt: skip
         dims = (ctypes.c_int64 * 7)(b, t, f, n, unfolds, g.ssrc.shape[0], g.src.shape[0])
@@ -432,14 +439,14 @@ class _Recurrence(torch.autograd.Function):
         vs = u.new_empty((b, t, unfolds, n))
         ssig = u.new_empty((b, t, g.ssrc.shape[0]))
         sig = u.new_empty((b, t, unfolds, g.src.shape[0]))
-        suffix = "f64" if u.dtype == torch.float64 else "f32"
+        suffix = "f64" if work == torch.float64 else "f32"
         getattr(lib, f"ltc_forward_{suffix}")(
             dims, _pointers(ordered), ctypes.c_double(eps), ctypes.c_int64(threads),
             *_addresses([vs, ssig, sig]),
         )  # fmt: skip
         ctx.save_for_backward(*ordered, vs, ssig, sig)
-        ctx.meta = (dims, eps, threads, suffix)  # type: ignore[attr-defined]
-        return vs[:, :, -1]
+        ctx.meta = (dims, eps, threads, suffix, device, dtype)  # type: ignore[attr-defined]
+        return vs[:, :, -1].to(device, dtype)
 
     @staticmethod
     def backward(  # type: ignore[override]
@@ -448,7 +455,8 @@ class _Recurrence(torch.autograd.Function):
         lib = _get_library()
         assert lib is not None
         *ordered, vs, ssig, sig = ctx.saved_tensors  # type: ignore[attr-defined]
-        dims, eps, threads, suffix = ctx.meta  # type: ignore[attr-defined]
+        dims, eps, threads, suffix, device, dtype = ctx.meta  # type: ignore[attr-defined]
+        g_h = g_h.to("cpu", vs.dtype)
         u, cm_t, glv, gl, _, _, sw, smu, ssigma, serev, _, _, w, mu, sigma, erev, v0 = ordered
         grads = [torch.zeros_like(x) for x in
                  (u, cm_t, v0, glv, gl, sw, smu, ssigma, serev, w, mu, sigma, erev)]  # fmt: skip
@@ -456,7 +464,7 @@ class _Recurrence(torch.autograd.Function):
             dims, _pointers(ordered), ctypes.c_double(eps), ctypes.c_int64(threads),
             *_addresses([vs, ssig, sig, g_h.contiguous()]), _pointers(grads),
         )  # fmt: skip
-        g_u, g_cmt, g_v0, *g_weights = grads
+        g_u, g_cmt, g_v0, *g_weights = (x.to(device, dtype) for x in grads)
         return (None, None, None, g_u, g_cmt, g_v0, *g_weights)
 
 
@@ -483,17 +491,16 @@ def ltc_recurrence(
     eps: float,
     backend: str = "auto",
 ) -> torch.Tensor:
-    """Dispatch: ``backend`` ``"kernel"``, ``"torch"`` or ``"auto"`` (kernel for CPU tensors)."""
-    use_kernel = backend == "kernel" or (
-        backend == "auto"
-        and u.device.type == "cpu"
-        and u.dtype in (torch.float32, torch.float64)
-        and kernel_available()
-    )
+    """Dispatch: ``backend`` ``"kernel"``, ``"torch"`` or ``"auto"`` (the kernel when it builds).
+
+    The kernel runs on the host: tensors on another device (a GPU) are copied to the CPU and
+    the results back (for the paper's sizes a few hundred kB per call), which for this small,
+    strictly sequential recurrence is faster than thousands of tiny GPU kernel launches.
+    Half-precision inputs are computed in float32 and returned in their own dtype.
+    """
+    use_kernel = backend == "kernel" or (backend == "auto" and kernel_available())
     if use_kernel:
         if _get_library() is None:
             raise RuntimeError(f"the fast LTC kernel is unavailable: {_load_error}")
-        if u.device.type != "cpu":
-            raise RuntimeError(f"the fast LTC kernel runs on CPU tensors, got {u.device}")
         return ltc_recurrence_kernel(u, cm_t, v0, weights, wiring, unfolds, eps)
     return ltc_recurrence_torch(u, cm_t, v0, weights, wiring, unfolds, eps)

@@ -24,7 +24,7 @@ class NCPConfig:
     ``sensory_fanout`` 4, ``inter_fanout`` 4, ``recurrent_command_synapses`` 4, ``motor_fanin``
     6, ``wiring_seed`` 22222. Solver: ``ode_unfolds`` 6 semi-implicit steps per control step,
     ``epsilon`` 1e-8, softplus constraints (``implicit_param_constraints``), ``backend`` of the
-    fused recurrence (``auto``: C++ kernel on CPU, PyTorch ops elsewhere).
+    fused recurrence (``auto``: the C++ kernel when it builds, else PyTorch ops).
     """
 
     inter_neurons: int = 12
