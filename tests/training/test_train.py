@@ -13,6 +13,7 @@ import pytest
 import torch
 
 from causalnav.data.windows import WindowDataset
+from causalnav.models import MODEL_NAMES
 from causalnav.training import TrainConfig, cosine_terms, load_policy, load_run, train
 from causalnav.training.checkpoints import read_checkpoint
 
@@ -176,3 +177,16 @@ def test_nan_loss_stops_with_the_step_and_keeps_the_last_good_checkpoint(
     assert ckpt["epoch"] == 0
     assert all(torch.isfinite(v).all() for v in ckpt["state_dict"].values())
     assert json.loads((run_dir / "summary.json").read_text())["last_epoch"] == 0
+
+
+@pytest.mark.parametrize("model", MODEL_NAMES)
+def test_every_registered_model_trains_and_flies(
+    model: str, small_config: Callable[..., TrainConfig]
+) -> None:
+    run_dir = train(small_config(model=model, epochs=1, limit_train_batches=2))
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["model"] == model and summary["finished"]
+    assert -1.0 <= summary["best_val_loss"] <= 1.0
+    policy = load_policy(run_dir, model=model)
+    direction, _ = policy.step(torch.rand(2, 3, 32, 32))
+    assert direction.shape == (2, 3) and torch.isfinite(direction).all()

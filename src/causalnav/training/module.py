@@ -64,6 +64,7 @@ class PolicyModule(pl.LightningModule):
         self._reset_val_totals()
         self._epoch_start = time.perf_counter()
         self._train_seconds = 0.0
+        self._windows_per_s = math.nan
 
     # -- forward and loss ------------------------------------------------------------------------
 
@@ -88,6 +89,10 @@ class PolicyModule(pl.LightningModule):
         self._train_windows += windows
         self.log("train_loss", loss, on_step=True, on_epoch=False, prog_bar=True, batch_size=windows)
         return loss
+
+    def on_train_batch_end(self, outputs: Any, batch: Any, batch_idx: int) -> None:
+        if batch_idx == 0:  # throughput is timed from the end of the first (warm-up) batch
+            self._first_batch_end, self._first_batch_windows = time.perf_counter(), self._train_windows
 
     def validation_step(self, batch: tuple[torch.Tensor, torch.Tensor], batch_idx: int) -> None:
         total, count = self._terms(batch)
@@ -116,6 +121,7 @@ class PolicyModule(pl.LightningModule):
 
     def _reset_train_totals(self) -> None:
         self._train_sum, self._train_count, self._train_windows = 0.0, 0.0, 0
+        self._first_batch_end, self._first_batch_windows = math.nan, 0
 
     def _reset_val_totals(self) -> None:
         self._val_sum, self._val_count, self._val_windows = 0.0, 0.0, 0
@@ -129,7 +135,13 @@ class PolicyModule(pl.LightningModule):
     def on_validation_epoch_start(self) -> None:
         self._reset_val_totals()
         if self._fitting:
-            self._train_seconds = time.perf_counter() - self._epoch_start
+            now = time.perf_counter()
+            self._train_seconds = now - self._epoch_start
+            warm_windows = self._train_windows - self._first_batch_windows
+            if warm_windows > 0:
+                self._windows_per_s = warm_windows / (now - self._first_batch_end)
+            else:
+                self._windows_per_s = self._train_windows / max(self._train_seconds, 1e-9)
 
     def on_validation_epoch_end(self) -> None:
         if self.trainer.sanity_checking:
@@ -147,8 +159,7 @@ class PolicyModule(pl.LightningModule):
         self._record({
             "epoch": int(self.current_epoch), "train_loss": train_loss, "val_loss": val_loss,
             "train_windows": self._train_windows, "val_windows": self._val_windows,
-            "train_seconds": seconds,
-            "windows_per_s": self._train_windows / seconds if seconds > 0 else math.nan,
+            "train_seconds": seconds, "windows_per_s": self._windows_per_s,
         })
 
     @property

@@ -113,6 +113,8 @@ def train(config: TrainConfig, *, callbacks: Sequence[pl.Callback] = ()) -> Path
         with warnings.catch_warnings():
             # the run folder already holds config.json (and last.ckpt when resuming): expected
             warnings.filterwarnings("ignore", message=r"Checkpoint directory .* is not empty")
+            # short smoke runs have fewer batches than the logging period: nothing to fix there
+            warnings.filterwarnings("ignore", message=r"The number of training batches")
             trainer = _trainer(config, run_dir, callbacks)
             if not resuming:
                 trainer.validate(module, datamodule=datamodule, verbose=False)
