@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -75,6 +76,17 @@ def _place(verts: np.ndarray, rot: np.ndarray | None, pos: Sequence[float]) -> n
     return out + np.asarray(pos, dtype=np.float64)
 
 
+@lru_cache(maxsize=64)
+def _ring_template(sides: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Angles, cos, sin ``(sides + 1,)`` and side / cone triangles of a ``sides``-gon frustum."""
+    ang = np.linspace(0.0, 2 * np.pi, sides + 1)
+    n = sides + 1
+    k = np.arange(sides)
+    side = np.concatenate([np.stack([k, k + 1, n + k + 1], 1), np.stack([k, n + k + 1, n + k], 1)])
+    cone = np.stack([k, k + 1, n + k], 1)
+    return ang, np.cos(ang), np.sin(ang), side.astype(np.int32), cone.astype(np.int32)
+
+
 def frustum(
     pos: Sequence[float],
     r_bottom: float,
@@ -93,11 +105,11 @@ def frustum(
     circumference (seamless); a ``(u, v)`` pair maps circumference and height metres directly
     (for colour-band textures, where a tiny u scale keeps one colour).
     """
-    ang = np.linspace(0.0, 2 * np.pi, sides + 1)
-    ring = np.stack([np.cos(ang), np.sin(ang), np.zeros_like(ang)], axis=1)
-    bottom = ring * [r_bottom, r_bottom, 0.0]
-    top = ring * [r_top, r_top, 0.0] + [0.0, 0.0, height]
-    verts = np.concatenate([bottom, top], axis=0)
+    ang, cos, sin, side_faces, cone_faces = _ring_template(sides)
+    n = sides + 1
+    verts = np.empty((2 * n, 3))
+    verts[:n, 0], verts[:n, 1], verts[:n, 2] = r_bottom * cos, r_bottom * sin, 0.0
+    verts[n:, 0], verts[n:, 1], verts[n:, 2] = r_top * cos, r_top * sin, height
     circ = 2 * np.pi * max(r_bottom, 1e-3)
     if isinstance(uv_scale, tuple):
         su, sv = uv_scale
@@ -105,16 +117,9 @@ def frustum(
     else:
         su = sv = uv_scale
         u = ang / (2 * np.pi) * max(1.0, round(circ * su))
-    uv = np.concatenate(
-        [np.stack([u, np.zeros_like(u)], 1), np.stack([u, np.full_like(u, height * sv)], 1)]
-    )
-    n = sides + 1
-    k = np.arange(sides)
-    faces = np.concatenate(
-        [np.stack([k, k + 1, n + k + 1], 1), np.stack([k, n + k + 1, n + k], 1)], axis=0
-    )
-    if r_top <= 0.0:
-        faces = np.stack([k, k + 1, n + k], 1)
+    uv = np.empty((2 * n, 2))
+    uv[:n, 0], uv[n:, 0], uv[:n, 1], uv[n:, 1] = u, u, 0.0, height * sv
+    faces = cone_faces if r_top <= 0.0 else side_faces
     parts = [MeshPart(verts, faces, uv)]
     if caps:
         for z, r, flip in ((0.0, r_bottom, True), (height, r_top, False)):

@@ -3,8 +3,8 @@
 All textures are ``uint8 (S, S, 3)`` arrays built from periodic value noise, so they tile
 without seams when a material repeats them. Large-scale colour drift across one tile lets
 objects that sample different texture offsets get different tints from a single material.
-Results are cached in memory per ``(name, seed, size)``; the same arguments always give the
-same bytes.
+A world seed selects one of :data:`TEXTURE_VARIANTS` variants of each texture; results are
+cached in memory per ``(name, variant, size)``. The same arguments always give the same bytes.
 """
 
 from __future__ import annotations
@@ -29,10 +29,8 @@ def periodic_noise(rng: np.random.Generator, size: int, cells: int) -> np.ndarra
     t = t * t * (3.0 - 2.0 * t)  # smoothstep
     i0 = np.arange(size) // step
     i1 = (i0 + 1) % cells
-    rows0, rows1 = lattice[i0], lattice[i1]  # (size, cells)
-    a = rows0[:, i0] * (1 - t)[None, :] + rows0[:, i1] * t[None, :]
-    b = rows1[:, i0] * (1 - t)[None, :] + rows1[:, i1] * t[None, :]
-    return a * (1 - t)[:, None] + b * t[:, None]
+    cols = lattice[:, i0] * (1 - t) + lattice[:, i1] * t  # (cells, size): along u first
+    return cols[i0] * (1 - t)[:, None] + cols[i1] * t[:, None]
 
 
 def fbm(rng: np.random.Generator, size: int, base_cells: int = 4, octaves: int = 5) -> np.ndarray:
@@ -50,12 +48,16 @@ def fbm(rng: np.random.Generator, size: int, base_cells: int = 4, octaves: int =
 
 
 def _ramp(values: np.ndarray, palette: Palette) -> np.ndarray:
-    """Map ``values`` in [0, 1] ``(S, S)`` through a colour ramp ``(K, 3)`` -> ``(S, S, 3)``."""
+    """Map ``values`` in [0, 1] ``(S, S)`` through a colour ramp ``(K, 3)`` -> ``(S, S, 3)``.
+
+    Uses a 256-entry lookup table (values are quantised to 1/255).
+    """
     pal = np.asarray(palette, dtype=np.float64)
-    x = np.clip(values, 0.0, 1.0) * (len(pal) - 1)
+    x = np.linspace(0.0, 1.0, 256) * (len(pal) - 1)
     i = np.minimum(x.astype(int), len(pal) - 2)
-    f = (x - i)[..., None]
-    return pal[i] * (1 - f) + pal[i + 1] * f
+    f = (x - i)[:, None]
+    lut = pal[i] * (1 - f) + pal[i + 1] * f
+    return lut[(np.clip(values, 0.0, 1.0) * 255.0 + 0.5).astype(np.intp)]
 
 
 def _to_uint8(rgb: np.ndarray) -> np.ndarray:
@@ -231,17 +233,22 @@ TEXTURES: dict[str, Callable[[np.random.Generator, int], np.ndarray]] = {
 }
 
 
-@lru_cache(maxsize=128)
-def _cached(name: str, seed: int, size: int) -> bytes:
-    rng = np.random.default_rng([seed, 7, sum(ord(c) * (i + 1) for i, c in enumerate(name))])
+#: Texture variants: a world uses variant ``seed % TEXTURE_VARIANTS`` of each texture, so a
+#: process that builds many worlds generates each texture at most this many times.
+TEXTURE_VARIANTS = 16
+
+
+@lru_cache(maxsize=256)
+def _cached(name: str, variant: int, size: int) -> bytes:
+    rng = np.random.default_rng([variant, 7, sum(ord(c) * (i + 1) for i, c in enumerate(name))])
     return _to_uint8(TEXTURES[name](rng, size)).tobytes()
 
 
 def make_texture(name: str, seed: int, size: int) -> np.ndarray:
     """``uint8 (size, size, 3)`` texture ``name`` (a key of :data:`TEXTURES`) for world ``seed``."""
-    return np.frombuffer(_cached(name, seed, size), dtype=np.uint8).reshape(size, size, 3)
+    return np.frombuffer(texture_bytes(name, seed, size), dtype=np.uint8).reshape(size, size, 3)
 
 
 def texture_bytes(name: str, seed: int, size: int) -> bytes:
     """The raw RGB bytes of :func:`make_texture` (row-major, what ``MjsTexture.data`` takes)."""
-    return _cached(name, seed, size)
+    return _cached(name, seed % TEXTURE_VARIANTS, size)
