@@ -171,3 +171,25 @@ def test_kernel_computes_low_precision_inputs_in_float32_and_returns_their_dtype
     assert (y16.float() - y32).abs().max() < 5e-2
     y16.float().sum().backward()
     assert x16.grad is not None and x16.grad.dtype == torch.bfloat16 and x16.grad.abs().sum() > 0
+
+
+def test_threaded_kernel_matches_one_thread() -> None:
+    torch.manual_seed(6)
+    cell = LTCCell(paper_wiring(), F, backend="kernel")
+    x = torch.randn(8, 32, F, requires_grad=True)
+    h0, dt = torch.zeros(8, 47), torch.ones(8, 32)
+    assert ltc_kernel._threads(8, 8 * 32 * 6 * (92 + 47)) == min(8, torch.get_num_threads())
+    before = torch.get_num_threads()
+    results = []
+    try:
+        for threads in (1, 3):
+            torch.set_num_threads(threads)
+            y, _ = cell.forward_sequence(x, h0, dt)
+            grads = torch.autograd.grad(y.mean(), [x, cell.w, cell.sensory_mu])
+            results.append((y, grads))
+    finally:
+        torch.set_num_threads(before)
+    (y1, g1), (y3, g3) = results
+    assert torch.equal(y1, y3)  # each batch element runs the same code on one thread
+    for a, b in zip(g1, g3, strict=True):
+        assert (a - b).abs().max() <= 1e-6
