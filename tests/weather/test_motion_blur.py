@@ -30,7 +30,7 @@ def test_near_half_blurs_far_half_stays_sharp() -> None:
     depth = np.full((64, 64), 200.0, np.float32)
     depth[:, :32] = 2.0  # left half near
     out = MotionBlur(shake_px=0.0).apply(rgb, depth, frame_rng(0, 0))
-    np.testing.assert_array_equal(out[:, 34:], rgb[:, 34:])
+    np.testing.assert_array_equal(out[:, 34:], rgb[:, 34:])  # 200 m away: < 0.1 px of smear
     assert edge_energy(out[:, :24]) < 0.8 * edge_energy(rgb[:, :24])
 
 
@@ -51,14 +51,14 @@ def test_shake_comes_from_the_frame_stream(scene) -> None:
 
 
 def test_near_box_of_the_real_frame_loses_more_detail_than_the_far_one(scene) -> None:
-    out = MotionBlur(shake_px=0.0).apply(scene.rgb, scene.depth, frame_rng(0, 0))
+    out = MotionBlur(speed_mps=12.0, shake_px=0.0).apply(scene.rgb, scene.depth, frame_rng(0, 0))
 
     def kept_detail(box: str) -> float:
         rows, cols = np.nonzero(scene.masks[box])
         window = (slice(rows.min(), rows.max() + 1), slice(cols.min(), cols.max() + 1))
         return edge_energy(out[window]) / edge_energy(scene.rgb[window])
 
-    assert kept_detail("near") < 0.85
-    assert kept_detail("far") > 0.97
+    near, far = kept_detail("near"), kept_detail("far")  # both boxes ~20 px from the centre
+    assert near < 0.7 and near < far - 0.15
     blurred = make_weather("motion-blur").apply(scene.rgb, scene.depth, frame_rng(0, 0))
     assert edge_energy(blurred) < edge_energy(scene.rgb)

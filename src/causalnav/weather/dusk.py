@@ -37,7 +37,9 @@ class Dusk(Weather):
         tint: per-channel multipliers (0, 1] of the warm light (RGB); ``tint ** k`` at intensity k.
         sky_zenith, sky_horizon: RGB 0-255 of the dusk sky at the top of the image and at the
             horizon (taken as the middle row of a level camera).
-        sky_depth_m: pixels at least this far (metres) are sky.
+        sky_depth_m: pixels at least this far (metres) are sky. A camera sees the sky at its
+            far clipping plane (about 147 m in ``Forest-v0``) or as ``inf``; the little that is
+            farther than 100 m and not sky fades into the dusk sky, as it would at dusk.
         sky_blend: fraction 0-1 of a sky pixel replaced by the dusk gradient at intensity 1.
         read_noise: sensor read noise, standard deviation in 8-bit units.
         shot_noise: photon noise variance per 8-bit unit of signal.
@@ -47,7 +49,7 @@ class Dusk(Weather):
     tint: tuple[float, float, float] = (1.0, 0.8, 0.58)
     sky_zenith: tuple[float, float, float] = (40.0, 38.0, 90.0)
     sky_horizon: tuple[float, float, float] = (235.0, 135.0, 75.0)
-    sky_depth_m: float = 300.0
+    sky_depth_m: float = 100.0
     sky_blend: float = 0.85
     read_noise: float = 3.0
     shot_noise: float = 0.6

@@ -4,7 +4,7 @@ Flying forward a distance ``s = speed_mps * exposure_s`` moves a point at depth 
 image position ``p`` (relative to the image centre) to ``p * Z / (Z - s)``: near things smear
 radially, far things and the sky stay sharp. No focal length is needed. A random camera shake
 (drawn from the frame's stream) adds a straight smear of up to ``shake_px``. The frame is the
-average of ``samples`` nearest-pixel look-ups along each pixel's path, a pure function of the
+average of ``samples`` look-ups along each pixel's path, a pure function of the
 frame and its random stream.
 """
 
@@ -17,6 +17,9 @@ import numpy as np
 from causalnav.errors import ConfigError
 from causalnav.weather.base import Weather, check_positive, to_uint8
 from causalnav.weather.registry import register_weather
+
+#: Golden-ratio step that spreads the samples' vertical rounding offsets evenly over [0, 1).
+GOLDEN = 0.6180339887498949
 
 #: Image width ``shake_px`` is given for; the shake scales linearly with the width.
 REFERENCE_WIDTH = 256
@@ -34,8 +37,8 @@ class MotionBlur(Weather):
         samples: look-ups averaged along each pixel's path (>= 2).
     """
 
-    speed_mps: float = 8.0
-    exposure_s: float = 0.05
+    speed_mps: float = 6.0
+    exposure_s: float = 0.04
     shake_px: float = 6.0
     samples: int = 8
 
@@ -64,9 +67,14 @@ class MotionBlur(Weather):
         base_x, base_y = dx + np.float32(cx), dy + np.float32(cy)
         pixels = rgb.reshape(-1, 3)
         acc = np.zeros((h * w, 3), np.float32)
-        for f in np.linspace(-0.5, 0.5, self.samples, dtype=np.float32):  # whole-image gathers
-            xs = np.clip(np.rint(base_x + f * path_x), 0, w - 1).astype(np.intp)
-            ys = np.clip(np.rint(base_y + f * path_y), 0, h - 1).astype(np.intp)
+        for i, f in enumerate(np.linspace(-0.5, 0.5, self.samples, dtype=np.float32)):
+            # Stratified rounding: sample i rounds at offset u (x) and v (y) in [0, 1), spread
+            # over the samples, so their average interpolates sub-pixel shifts like bilinear
+            # look-ups at the cost of nearest ones; with no motion every look-up is the pixel.
+            u = np.float32((i + 0.5) / self.samples)
+            v = np.float32(((i + 0.5) * GOLDEN) % 1.0)
+            xs = np.clip(np.floor(base_x + f * path_x + u), 0, w - 1).astype(np.intp)
+            ys = np.clip(np.floor(base_y + f * path_y + v), 0, h - 1).astype(np.intp)
             acc += np.take(pixels, (ys * w + xs).ravel(), axis=0)
         acc /= np.float32(self.samples)
         return to_uint8(acc.reshape(h, w, 3))
