@@ -104,12 +104,14 @@ def build_forest(spec: WorldSpec) -> World:
         d, i = tree_tree.query(cand)
         return cand[d > trunk_r[i] + gap]
 
-    for x, y in free_spots(int(area * 0.004), 1.5):
+    for x, y in free_spots(int(area * 0.007), 1.5):
         u = rng.random()
         material = "red_leaves" if u < 0.2 else ("conifer" if u < 0.45 else "leaves")
         objects.append(plants.shrub(rng, x, y, obstacles, material=material))
-    for x, y in free_spots(int(area * 0.01), 0.8):
+    for x, y in free_spots(int(area * 0.02), 0.8):
         objects.append(plants.fern(rng, x, y, obstacles))
+    for x, y in free_spots(int(area * 0.0008), 2.5):  # young firs, green to the ground
+        objects.append(plants.fir(rng, x, y, obstacles, height=(3.5, 7.0), crown_base=(0.6, 1.5)))
     for x, y in free_spots(int(area * 0.0022), 2.5):
         objects.append(plants.rock(rng, x, y, obstacles, red=rng.random() < 0.25))
     for x, y in free_spots(int(area * 0.0008), 5.0):
@@ -125,7 +127,7 @@ def build_forest(spec: WorldSpec) -> World:
         obstacles=obstacles.build(),
         materials=FOREST_MATERIALS,
         ground_material="forest_floor",
-        ground_tile=6.0,
+        ground_tile=4.0,
         lighting=lighting,
         bounds=(-half, half, -half, half),
     )

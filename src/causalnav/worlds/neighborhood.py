@@ -83,7 +83,7 @@ def _street_objects(rng: np.random.Generator, axis: int, offset: float, lo: floa
         for a in np.arange(lo + rng.uniform(4, 12), hi, rng.uniform(11, 17) / density):
             if free(a, 3.0):
                 x, y = xy(a + rng.uniform(-1, 1), side * verge)
-                objs.append(plants.broadleaf(rng, x, y, obstacles, red=rng.random() < 0.15,
+                objs.append(plants.broadleaf(rng, x, y, obstacles, red=rng.random() < 0.1,
                                              height=(7.0, 13.0)))
         # lamps on one side, utility poles on the other
         for a in np.arange(lo + rng.uniform(5, 15), hi, rng.uniform(24, 32)):
@@ -135,11 +135,26 @@ def _lots(rng: np.random.Generator, offset: float, side: int, lo: float, hi: flo
         hx = cx + rng.uniform(-1, 1) * max(0.0, (x1 - x0) / 2 - hw - 3.5)
         hy = front + side * (setback + hd)
         yaw = 0.0 if side < 0 else np.pi  # local +y (the door) faces the street
-        objs.append(structures.house(rng, hx, hy, yaw + rng.normal(0, 0.02), obstacles, 2 * hw, 2 * hd))
+        # an attached garage where the lot leaves room for it (world side gs), the driveway to it
+        gs = 1 if rng.random() < 0.5 else -1
+        room = (x1 - (hx + hw)) if gs > 0 else ((hx - hw) - x0)
+        gw = min(rng.uniform(3.2, 6.0), room - 1.5)
+        has_garage = rng.random() < 0.6 and gw >= 3.2
+        local_side = (gs if yaw == 0.0 else -gs) if has_garage else 0
+        objs.append(structures.house(rng, hx, hy, yaw + rng.normal(0, 0.02), obstacles, 2 * hw,
+                                     2 * hd, garage=local_side, garage_width=gw))
         # driveway and walk
-        dx = hx + (hw + 1.8) * (1 if rng.random() < 0.5 else -1)
+        dx = hx + gs * (hw + (gw / 2 if has_garage else 1.8))
         y_a, y_b = sorted((front, hy - side * hd))
         objs.append(structures.pavement(dx - 1.5, dx + 1.5, y_a, y_b, 0.04, "concrete"))
+        # a car parked in some driveways, bins beside it
+        drive_len = abs(y_b - y_a)
+        if rng.random() < 0.4 and drive_len > 6.5:
+            cy = (hy - side * hd) - side * rng.uniform(2.8, max(2.9, drive_len - 3.0))
+            objs.append(structures.car(rng, dx, cy, np.pi / 2 + rng.normal(0, 0.05), obstacles,
+                                       red=rng.random() < 0.2))
+        if rng.random() < 0.5:
+            objs.append(structures.bins(rng, dx + 2.0, hy - side * (hd + 0.8), obstacles))
         # mailbox at the lot front
         objs.append(structures.mailbox(rng, dx + 2.2, front + side * 0.6, yaw, obstacles,
                                        red=rng.random() < 0.35))
@@ -151,11 +166,19 @@ def _lots(rng: np.random.Generator, offset: float, side: int, lo: float, hi: flo
             for sx in rng.uniform(-hw, hw, int(rng.integers(2, 5))):
                 objs.append(plants.shrub(rng, hx + sx, hy - side * (hd + 1.3), obstacles,
                                          material="red_leaves" if rng.random() < 0.25 else "leaves"))
+        # a garden shed in some backyards
+        yard = depth - setback - 2 * hd
+        shed_at = (np.inf, np.inf)
+        if rng.random() < 0.4 and yard > 7.0:
+            sx = rng.uniform(x0 + 3, x1 - 3)
+            sy = back - side * rng.uniform(2.2, 3.0)
+            objs.append(structures.shed(rng, sx, sy, yaw + np.pi, obstacles))
+            shed_at = (sx, sy)
         # backyard trees
         for _ in range(int(rng.integers(0, 3))):
             tx = rng.uniform(x0 + 3, x1 - 3)
             ty = hy + side * (hd + rng.uniform(4.0, max(4.5, depth - setback - 2 * hd - 3)))
-            if abs(ty - back) < 2.5:
+            if abs(ty - back) < 2.5 or np.hypot(tx - shed_at[0], ty - shed_at[1]) < 3.5:
                 continue
             if rng.random() < 0.4:
                 objs.append(plants.fir(rng, tx, ty, obstacles))

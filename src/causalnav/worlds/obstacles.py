@@ -22,7 +22,7 @@ BOX = int(mujoco.mjtGeom.mjGEOM_BOX)
 #: Obstacle category names; ``Obstacles.category`` holds indices into this tuple.
 CATEGORIES: tuple[str, ...] = (
     "trunk", "crown", "bush", "fern", "rock", "log", "stump",
-    "house", "roof", "fence", "car", "pole", "mailbox", "hydrant", "hedge",
+    "house", "roof", "fence", "car", "pole", "mailbox", "hydrant", "hedge", "bin",
 )
 
 

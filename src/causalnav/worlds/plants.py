@@ -66,14 +66,17 @@ def redwood(rng: Rng, x: float, y: float, obstacles: ObstacleList, scale: float 
     return SceneObject("redwood", tuple(parts))
 
 
-def fir(rng: Rng, x: float, y: float, obstacles: ObstacleList) -> SceneObject:
-    """A fir/spruce: 10-24 m, slim trunk, conical crown from 3-6 m up."""
-    h = rng.uniform(10.0, 24.0)
-    r = rng.uniform(0.22, 0.45)
+def fir(rng: Rng, x: float, y: float, obstacles: ObstacleList,
+        height: tuple[float, float] = (10.0, 24.0),
+        crown_base: tuple[float, float] = (3.2, 6.0)) -> SceneObject:
+    """A fir/spruce: 10-24 m, slim trunk, conical crown from 3-6 m up (by default)."""
+    h = rng.uniform(*height)
+    r = rng.uniform(0.22, 0.45) * min(1.0, h / 10.0)
     parts = _trunk(rng, x, y, r, h * 0.9, "bark", obstacles, sides=7)
-    z0 = rng.uniform(3.2, 6.0)
-    parts += _cone_layers(rng, x, y, z0, h, rng.uniform(1.6, 3.0), int(rng.integers(4, 7)),
-                          "conifer", obstacles, sides=8)
+    z0 = rng.uniform(*crown_base)
+    r_max = rng.uniform(1.6, 3.0) * min(1.0, 0.3 + h / 14.0)
+    parts += _cone_layers(rng, x, y, z0, h, r_max, int(rng.integers(4, 7)), "conifer", obstacles,
+                          sides=8)
     return SceneObject("fir", tuple(parts))
 
 

@@ -71,8 +71,12 @@ class _Frame:
 
 
 def house(rng: Rng, x: float, y: float, yaw: float, obstacles: ObstacleList,
-          width: float, depth: float) -> SceneObject:
-    """A 1-2 storey house, ``width`` x ``depth`` metres, front (door) facing local +y."""
+          width: float, depth: float, garage: int = 0, garage_width: float = 4.0) -> SceneObject:
+    """A 1-2 storey house, ``width`` x ``depth`` metres, front (door) facing local +y.
+
+    ``garage`` -1 / +1 attaches a garage ``garage_width`` metres wide on the local -x / +x side
+    (0: none).
+    """
     f = _Frame(x, y, yaw)
     stories = int(rng.integers(1, 3))
     wall_h = stories * rng.uniform(2.8, 3.3)
@@ -127,10 +131,9 @@ def house(rng: Rng, x: float, y: float, yaw: float, obstacles: ObstacleList,
     parts.append(f.quad("wood", [door_x, hd + 0.03, 1.05], [-0.5, 0, 0], [0, 0, 1.05], _band_v(rng),
                         uv_scale=BOARD_UV))
     # attached garage
-    if rng.random() < 0.5:
-        side = 1 if rng.random() < 0.5 else -1
-        gw, gd, gh = rng.uniform(3.2, 6.0), min(depth, rng.uniform(5.5, 7.0)), rng.uniform(2.6, 3.0)
-        gx = side * (hw + gw / 2)
+    if garage != 0:
+        gw, gd, gh = garage_width, min(depth, rng.uniform(5.5, 7.0)), rng.uniform(2.6, 3.0)
+        gx = garage * (hw + gw / 2)
         gy = hd - gd / 2
         parts.append(f.box(wall, [gx, gy, gh / 2], [gw / 2, gd / 2, gh / 2], wall_uv, obstacles,
                            "house", uv_scale=wall_sc))
@@ -261,3 +264,32 @@ def pavement(x0: float, x1: float, y0: float, y1: float, z: float, material: str
     part = geo.box([(x0 + x1) / 2, (y0 + y1) / 2, z / 2], [(x1 - x0) / 2, (y1 - y0) / 2, z / 2],
                    uv_offset=uv, uv_scale=uv_scale)
     return SceneObject("pavement", ((material, part),))
+
+
+def shed(rng: Rng, x: float, y: float, yaw: float, obstacles: ObstacleList) -> SceneObject:
+    """A garden shed, 2-3.5 m on a side, 2-2.5 m to the eaves, with a small gable roof."""
+    f = _Frame(x, y, yaw)
+    hw, hd, h = rng.uniform(1.0, 1.75), rng.uniform(1.0, 1.5), rng.uniform(2.0, 2.5)
+    wall = "wood" if rng.random() < 0.6 else "siding"
+    uv, sc = (_band_v(rng), BOARD_UV) if wall == "wood" else (_band_u(rng), SIDING_UV)
+    parts: list[Part] = [f.box(wall, [0, 0, h / 2], [hw, hd, h / 2], uv, obstacles, "house",
+                               uv_scale=sc)]
+    rh = rng.uniform(0.5, 0.9)
+    roof = "red_roof" if rng.random() < 0.25 else "roof"
+    parts.append((roof, geo.gable_roof(f.p([0, 0, h]), hw + 0.2, hd + 0.2, rh, rot=f.rot,
+                                       uv_offset=_band_u(rng), uv_scale=ROOF_UV)))
+    obstacles.add(BOX, f.p([0, 0, h + rh / 2]), [hw + 0.2, hd + 0.2, rh / 2], "roof", quat=f.quat)
+    parts.append(f.quad("wood", [0, hd + 0.02, 0.95], [-0.45, 0, 0], [0, 0, 0.95], _band_v(rng),
+                        uv_scale=BOARD_UV))
+    return SceneObject("shed", tuple(parts))
+
+
+def bins(rng: Rng, x: float, y: float, obstacles: ObstacleList) -> SceneObject:
+    """One to three wheelie bins (1.1 m) in a row along x."""
+    parts: list[Part] = []
+    for k in range(int(rng.integers(1, 4))):
+        bx = x + 0.7 * k
+        parts.append(("car_paint", geo.frustum([bx, y, 0.0], 0.3, 0.34, 1.0, 8,
+                                               uv_offset=_band_u(rng), uv_scale=PAINT_UV, caps=True)))
+        obstacles.add(CYLINDER, [bx, y, 0.55], [0.35, 0.55], "bin")
+    return SceneObject("bins", tuple(parts))

@@ -95,12 +95,21 @@ def _grass(rng: np.random.Generator, size: int) -> np.ndarray:
     return rgb
 
 
+def _speckle(rng: np.random.Generator, size: int, rate: float, strength: float) -> np.ndarray:
+    """``(S, S, 1)`` multiplicative speckle: sparse 2x2 dots darker or lighter by ``strength``."""
+    dots = (rng.random((size // 2, size // 2)) < rate) * rng.uniform(-1.0, 1.0, (size // 2, size // 2))
+    dots = np.repeat(np.repeat(dots, 2, axis=0), 2, axis=1)
+    return (1.0 + strength * dots)[..., None]
+
+
 def _forest_floor(rng: np.random.Generator, size: int) -> np.ndarray:
-    litter = _make(rng, size, [(0.2, 0.13, 0.07), (0.33, 0.22, 0.12), (0.45, 0.33, 0.18)],
-                   [(0.8, 0.75, 0.7), (1.0, 1.0, 1.0)], base_cells=4, grain=0.4)
+    litter = _make(rng, size, [(0.17, 0.11, 0.06), (0.32, 0.21, 0.11), (0.48, 0.35, 0.2)],
+                   [(0.8, 0.75, 0.7), (1.0, 1.0, 1.0)], base_cells=8, detail=0.85, grain=0.5)
+    needles = _stretch(periodic_noise(rng, size, 64))
+    litter = litter * (0.8 + 0.4 * needles)[..., None] * _speckle(rng, size, 0.06, 0.5)
     moss = _grass(rng, size)
     mask = _stretch(fbm(rng, size, 4, 4))[..., None]
-    mask = np.clip((mask - 0.45) * 4.0, 0.0, 1.0)
+    mask = np.clip((mask - 0.5) * 4.0, 0.0, 1.0)
     return litter * (1 - mask) + moss * mask
 
 

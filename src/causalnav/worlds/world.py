@@ -18,12 +18,14 @@ import numpy as np
 from causalnav.errors import ConfigError
 from causalnav.worlds.geometry import MeshPart, merge_parts
 from causalnav.worlds.obstacles import Obstacles
+from causalnav.worlds.sky import sky_bytes
 from causalnav.worlds.spec import WorldSpec
 from causalnav.worlds.textures import texture_bytes
 
 #: Prefix of every name (texture, material, mesh, geom, light) a world adds to an MjSpec.
 PREFIX = "world_"
 GROUND_GROUP, VISUAL_GROUP, HIDDEN_GROUP = 0, 1, 3
+SKY_SIZE = 128  # texels per skybox face
 GROUND_GRID = 10.0  # metres; MuJoCo draws a plane as a grid of this spacing (fine grids are slow)
 
 
@@ -40,7 +42,8 @@ class MaterialDef:
 
 @dataclass(frozen=True)
 class Lighting:
-    """Sun, ambient and sky of one world seed (colours are RGB in [0, 1])."""
+    """Sun, ambient and sky of one world seed (colours are RGB in [0, 1]; ``sun_dir`` is the
+    direction the light travels, world frame; ``cloud_cover`` 0 clear .. 1 overcast)."""
 
     sun_dir: tuple[float, float, float]
     sun_diffuse: tuple[float, float, float]
@@ -48,6 +51,7 @@ class Lighting:
     ambient: tuple[float, float, float]
     sky_top: tuple[float, float, float]
     sky_horizon: tuple[float, float, float]
+    cloud_cover: float = 0.3
 
 
 @dataclass(frozen=True)
@@ -207,15 +211,15 @@ class World:
 
     def _add_looks(self, mjspec: mujoco.MjSpec) -> None:
         lt = self.lighting
-        mjspec.add_texture(
+        sky = mjspec.add_texture(
             name=f"{PREFIX}sky",
             type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
-            builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
-            width=256,
-            height=256,
-            rgb1=list(lt.sky_top),
-            rgb2=list(lt.sky_horizon),
+            width=SKY_SIZE,
+            height=6 * SKY_SIZE,
+            nchannel=3,
         )
+        sky.data = sky_bytes(self.spec.seed, SKY_SIZE, lt.sky_top, lt.sky_horizon, lt.sun_dir,
+                             lt.sun_diffuse, lt.cloud_cover)
         mjspec.worldbody.add_light(
             name=f"{PREFIX}sun",
             type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
@@ -313,4 +317,5 @@ def random_lighting(rng: np.random.Generator, *, warm: float = 0.5) -> Lighting:
         ambient=t3(amb),
         sky_top=t3(np.clip(top, 0, 1)),
         sky_horizon=t3(np.clip(horizon, 0, 1)),
+        cloud_cover=float(np.clip(overcast + rng.uniform(0.0, 0.5), 0.0, 1.0)),
     )
