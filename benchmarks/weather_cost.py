@@ -1,12 +1,17 @@
-"""Cost of each registered weather on one frame, as a ratio against a plain copy of the frame.
+"""Cost of each registered weather on one frame, as ratios against plain passes over the frame.
 
     python benchmarks/weather_cost.py [--size 256] [--repeats 30] [--json]
 
-The frame is synthetic but shaped like a camera frame: textured ground below the horizon with
-the depth of a flat ground seen from 1.5 m, and sky (infinite depth) above. Timings are the
-median over ``--repeats`` calls after a warm-up, each call with a fresh frame stream. With
-``--json`` the output ends with one JSON line: ``copy_ms``, and per weather ``<name>_ms`` and
-``<name>_vs_copy`` (the id in snake case without version, e.g. ``heavy_rain_ms``).
+Baselines, measured in the same run: ``copy`` (``rgb.copy()``, the named baseline) and
+``float_pass`` (``rgb * 0.5`` in float32, one arithmetic pass over the frame), which moves with
+the machine's load like the weathers do. The frame is synthetic but shaped like a camera
+frame: textured ground below the horizon with the depth of flat ground seen from 1.5 m, and
+sky (infinite depth) above. All candidates are timed round-robin (one call each per round,
+each call with a fresh frame stream) so that load from other processes hits all alike;
+figures are medians of this thread's CPU time over ``--repeats`` rounds after a warm-up. With ``--json`` the output
+ends with one JSON line: ``copy_ms``, ``float_pass_ms`` and per weather ``<name>_ms``,
+``<name>_vs_copy``, ``<name>_vs_float_pass`` (name = the id in snake case without its
+version, e.g. ``heavy_rain_ms``).
 """
 
 from __future__ import annotations
@@ -37,16 +42,27 @@ def synthetic_frame(size: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     return rgb, depth
 
 
-def median_ms(fn: Callable[[int], object], repeats: int) -> float:
-    """Median wall time of ``fn(i)`` in milliseconds, after two warm-up calls."""
-    fn(0)
-    fn(1)
-    times = []
+def time_round_robin(
+    candidates: dict[str, Callable[[int], object]], repeats: int, inner: dict[str, int]
+) -> dict[str, float]:
+    """Median CPU milliseconds per call of each candidate ``fn(i)``, timed in interleaved rounds.
+
+    CPU time of this thread (numpy runs these single-threaded), so other processes on a
+    shared machine slow the wall clock but not the figures. ``inner[name]`` calls are timed
+    together (for very cheap candidates) and averaged.
+    """
+    for fn in candidates.values():  # warm-up
+        fn(0)
+        fn(1)
+    times: dict[str, list[float]] = {name: [] for name in candidates}
     for i in range(repeats):
-        start = time.perf_counter()
-        fn(i)
-        times.append(time.perf_counter() - start)
-    return 1e3 * statistics.median(times)
+        for name, fn in candidates.items():
+            n = inner.get(name, 1)
+            start = time.thread_time()
+            for _ in range(n):
+                fn(i)
+            times[name].append((time.thread_time() - start) / n)
+    return {name: 1e3 * statistics.median(t) for name, t in times.items()}
 
 
 def short_name(weather_id: str) -> str:
@@ -58,23 +74,40 @@ def short_name(weather_id: str) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--size", type=int, default=256, help="square frame size in pixels")
-    parser.add_argument("--repeats", type=int, default=30, help="timed calls per weather")
+    parser.add_argument("--repeats", type=int, default=30, help="timed rounds")
     parser.add_argument("--json", action="store_true", help="end with one JSON line of figures")
     args = parser.parse_args()
 
     rgb, depth = synthetic_frame(args.size)
-    copy_ms = median_ms(lambda _: rgb.copy(), args.repeats * 10)
-    figures: dict[str, float] = {"size": args.size, "copy_ms": round(copy_ms, 5)}
-    print(f"weather cost per {args.size}x{args.size} frame (median of {args.repeats})")
-    print(f"{'weather':<16}{'ms':>9}{'frames/s':>10}{'x copy':>10}")
-    print(f"{'copy (baseline)':<16}{copy_ms:>9.3f}{1e3 / copy_ms:>10.0f}{1.0:>10.1f}")
+    half = np.float32(0.5)
+    candidates: dict[str, Callable[[int], object]] = {
+        "copy": lambda _: rgb.copy(),
+        "float_pass": lambda _: rgb * half,
+    }
     for name in WEATHER_NAMES:
         weather = make_weather(name)
-        ms = median_ms(lambda i, w=weather: w.apply(rgb, depth, frame_rng(0, i)), args.repeats)
-        key = short_name(name)
-        figures[f"{key}_ms"] = round(ms, 4)
-        figures[f"{key}_vs_copy"] = round(ms / copy_ms, 1)
-        print(f"{name:<16}{ms:>9.3f}{1e3 / ms:>10.0f}{ms / copy_ms:>10.1f}")
+        candidates[name] = lambda i, w=weather: w.apply(rgb, depth, frame_rng(0, i))
+    ms = time_round_robin(candidates, args.repeats, inner={"copy": 20, "float_pass": 5})
+
+    copy_ms, pass_ms = ms["copy"], ms["float_pass"]
+    figures: dict[str, float] = {
+        "size": args.size,
+        "copy_ms": round(copy_ms, 5),
+        "float_pass_ms": round(pass_ms, 4),
+    }
+    print(f"weather CPU cost per {args.size}x{args.size} frame (median of {args.repeats} rounds)")
+    print(f"{'':<18}{'ms':>9}{'frames/s':>10}{'x copy':>9}{'x float pass':>14}")
+    for name, value in ms.items():
+        label = {"copy": "copy (baseline)", "float_pass": "float pass"}.get(name, name)
+        print(
+            f"{label:<18}{value:>9.3f}{1e3 / value:>10.0f}"
+            f"{value / copy_ms:>9.1f}{value / pass_ms:>14.1f}"
+        )
+        if name in WEATHER_NAMES:
+            key = short_name(name)
+            figures[f"{key}_ms"] = round(value, 4)
+            figures[f"{key}_vs_copy"] = round(value / copy_ms, 1)
+            figures[f"{key}_vs_float_pass"] = round(value / pass_ms, 2)
     if args.json:
         print(json.dumps(figures))
 

@@ -119,3 +119,14 @@ def test_duplicate_registration_is_refused() -> None:
                 return rgb.copy()
 
     assert "Fog-v9" not in WEATHER_NAMES
+
+
+def test_weather_from_dict_rejects_foreign_descriptions() -> None:
+    from causalnav.weather import weather_from_dict
+
+    with pytest.raises(ConfigError, match="must be a dict with a 'name'"):
+        weather_from_dict({"intensity": 1.0})
+    with pytest.raises(ConfigError, match="unknown weather 'Hail-v0'"):
+        weather_from_dict({"name": "Hail-v0"})
+    with pytest.raises(ConfigError, match="has no setting 'streaks'"):
+        weather_from_dict({"name": "Fog-v0", "streaks": 3})
