@@ -17,6 +17,9 @@ import mujoco
 import numpy as np
 
 from causalnav.errors import ConfigError
+from causalnav.sim.raycast import SUPPORTED_TYPES, GridRaycaster
+
+LIDAR_BACKENDS = ("grid", "mujoco")
 
 
 @dataclass(frozen=True)
@@ -29,7 +32,10 @@ class LidarConfig:
         vertical_fov_deg: (lowest, highest) elevation in degrees.
         max_range: range in m; farther surfaces are misses.
         offset_z: sensor height above the drone's centre in m.
-        threads: worker threads casting parts of the sweep (`mj_multiRay` releases the GIL);
+        backend: "grid" casts only the (ray, primitive) pairs inside each primitive's angular box
+            (`causalnav.sim.raycast`, several times faster in big worlds); "mujoco" uses
+            `mj_multiRay` on the whole model. Both give the same distances (to rounding).
+        threads: worker threads of the "mujoco" backend (`mj_multiRay` releases the GIL);
             0 = min(2, CPU count). Results do not depend on it.
     """
 
@@ -38,6 +44,7 @@ class LidarConfig:
     vertical_fov_deg: tuple[float, float] = (-30.0, 30.0)
     max_range: float = 45.0
     offset_z: float = 0.1
+    backend: str = "grid"
     threads: int = 0
 
     def __post_init__(self) -> None:
@@ -52,6 +59,8 @@ class LidarConfig:
             )
         if self.channels > 1 and lo == hi:
             raise ConfigError(f"LidarConfig.vertical_fov_deg={self.vertical_fov_deg!r} needs low < high for {self.channels} channels")
+        if self.backend not in LIDAR_BACKENDS:
+            raise ConfigError(f"LidarConfig.backend={self.backend!r}; allowed: {', '.join(LIDAR_BACKENDS)}")
         if not isinstance(self.threads, int) or not 0 <= self.threads <= 64:
             raise ConfigError(f"LidarConfig.threads={self.threads!r} must be an integer in [0, 64] (0 = auto)")
         if not (math.isfinite(self.max_range) and self.max_range > 0):
@@ -62,10 +71,18 @@ class LidarConfig:
         """Rays per sweep."""
         return self.channels * self.azimuth_steps
 
-    def directions(self) -> np.ndarray:
-        """Unit ray directions (channels * azimuth_steps, 3) in the level sensor frame (x forward, z up)."""
+    def elevations(self) -> np.ndarray:
+        """Ring elevations (channels,) in rad, evenly spaced over the vertical field of view."""
         lo, hi = np.deg2rad(self.vertical_fov_deg)
-        elev = np.linspace(lo, hi, self.channels) if self.channels > 1 else np.array([0.5 * (lo + hi)])
+        return np.linspace(lo, hi, self.channels) if self.channels > 1 else np.array([0.5 * (lo + hi)])
+
+    def directions(self) -> np.ndarray:
+        """Unit ray directions (channels * azimuth_steps, 3) in the level sensor frame (x forward, z up).
+
+        Ring-major: ray `c * azimuth_steps + a` has elevation `elevations()[c]` and azimuth
+        `a * 360 / azimuth_steps` degrees from the heading.
+        """
+        elev = self.elevations()
         azim = np.arange(self.azimuth_steps) * (2.0 * np.pi / self.azimuth_steps)
         e, a = np.meshgrid(elev, azim, indexing="ij")
         return np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)], axis=-1).reshape(-1, 3)
@@ -86,7 +103,11 @@ class Lidar:
         self._vec = np.empty_like(self._local)
         self._geomid = np.zeros(config.n_rays, np.int32)
         self._dist = np.zeros(config.n_rays, np.float64)
+        self._grid: GridRaycaster | None = None
+        self._grid_ready = config.backend != "grid"
         n_threads = config.threads or min(2, os.cpu_count() or 1)
+        if config.backend == "grid":
+            n_threads = 1
         n_threads = max(1, min(n_threads, config.n_rays // 256 or 1))
         bounds = np.linspace(0, config.n_rays, n_threads + 1).astype(int)
         self._chunks = [(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
@@ -111,6 +132,12 @@ class Lidar:
         """Cast the sweep; return (distance (n_rays,) m with -1 for misses, geom id (n_rays,) with -1)."""
         origin = self.origin(data)
         vec = self.world_directions(yaw)
+        grid = self._grid_caster(data)
+        if grid is not None:
+            dist, gid = grid.cast(origin, vec, yaw, self.config.max_range)
+            self._dist[:] = dist
+            self._geomid[:] = gid
+            return self._dist, self._geomid
 
         def cast(chunk: tuple[int, int]) -> None:
             a, b = chunk
@@ -126,6 +153,19 @@ class Lidar:
         self._dist[far] = -1.0
         self._geomid[far] = -1
         return self._dist, self._geomid
+
+    def _grid_caster(self, data: mujoco.MjData) -> GridRaycaster | None:
+        """The grid caster over the static ground and hidden primitives (None: use mj_multiRay)."""
+        if not self._grid_ready:
+            self._grid_ready = True
+            m = self.model
+            ids = np.nonzero(LIDAR_GEOMGROUP[np.clip(m.geom_group, 0, 5)].astype(bool))[0]
+            ids = ids[m.geom_bodyid[ids] != self.exclude_body]
+            static = bool(np.all(m.geom_bodyid[ids] == 0))
+            supported = set(m.geom_type[ids].tolist()) <= SUPPORTED_TYPES
+            if static and supported:  # anything that moves or is a mesh goes through mj_multiRay
+                self._grid = GridRaycaster(m, data, ids, self.config.elevations(), self.config.azimuth_steps)
+        return self._grid
 
     def close(self) -> None:
         """Stop the worker threads (idempotent)."""

@@ -16,6 +16,9 @@ import mujoco
 from causalnav.sim.drone import DroneConfig, DroneHandles, add_drone
 from causalnav.sim.markers import MarkerConfig, add_markers
 
+#: Smallest offscreen buffer, so a 256 px camera can always render the scene (preview, benchmark).
+MIN_OFFSCREEN_PX = 256
+
 
 class SceneWorld(Protocol):
     """What the scene needs from a world (`causalnav.worlds.World` provides it)."""
@@ -41,7 +44,7 @@ def compile_scene(world: SceneWorld, drone: DroneConfig, markers: MarkerConfig, 
     world.add_to(spec, merged=merged)
     add_drone(spec, drone)
     add_markers(spec, markers)
-    size = max(int(max_image_size), 64)
+    size = max(int(max_image_size), MIN_OFFSCREEN_PX)
     spec.visual.global_.offwidth = max(spec.visual.global_.offwidth, size)
     spec.visual.global_.offheight = max(spec.visual.global_.offheight, size)
     spec.visual.quality.offsamples = 0
