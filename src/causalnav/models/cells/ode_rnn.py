@@ -50,20 +50,6 @@ class ODERNNConfig:
             raise ConfigError(f"odernn rtol and atol must be > 0, got {self.rtol}, {self.atol}")
 
 
-class _Field(nn.Module):
-    """``dh/dtau = dt * (s * tanh(Wx + b + U h) - h)`` with ``Wx + b`` and ``dt`` held."""
-
-    def __init__(self, recurrent: nn.Linear, scale: nn.Parameter) -> None:
-        super().__init__()
-        self.recurrent, self.scale = recurrent, scale
-        self.drive: torch.Tensor | None = None
-        self.dt: torch.Tensor | None = None
-
-    def forward(self, tau: torch.Tensor, h: torch.Tensor) -> torch.Tensor:
-        assert self.drive is not None and self.dt is not None
-        return self.dt * (self.scale * torch.tanh(self.drive + self.recurrent(h)) - h)
-
-
 class CTRNNHead(Cell):
     """State ``(B, units)``; output ``(B, 3)`` by a linear readout of the state."""
 
@@ -75,20 +61,23 @@ class CTRNNHead(Cell):
         self.recurrent = nn.Linear(config.units, config.units, bias=False)
         self.scale = nn.Parameter(torch.ones(config.units))
         self.readout = nn.Linear(config.units, config.outputs)
-        self.field = _Field(self.recurrent, self.scale)
 
     def forward(
         self, x: torch.Tensor, h: torch.Tensor, dt: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """``x (B, F), h (B, units), dt (B,)`` -> ``(y (B, 3), h' (B, units))``."""
         c = self.config
-        self.field.drive, self.field.dt = self.input(x), dt.unsqueeze(-1)
+        drive, scale_t = self.input(x), dt.unsqueeze(-1)
+
+        def field(tau: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
+            # dh/dtau = dt * (s * tanh(W x + b + U h) - h), input held over the step
+            return scale_t * (self.scale * torch.tanh(drive + self.recurrent(state)) - state)
+
         span = torch.tensor([0.0, 1.0], dtype=h.dtype, device=h.device)
         if c.solver in _ADAPTIVE:
-            path = odeint(self.field, h, span, method=c.solver, rtol=c.rtol, atol=c.atol)
+            path = odeint(field, h, span, method=c.solver, rtol=c.rtol, atol=c.atol)
         else:
-            path = odeint(self.field, h, span, method=c.solver, options={"step_size": 1.0 / c.unfolds})
-        self.field.drive = self.field.dt = None
+            path = odeint(field, h, span, method=c.solver, options={"step_size": 1.0 / c.unfolds})
         h = path[-1]
         return self.readout(h), h
 
