@@ -48,6 +48,15 @@ def _field(rng: np.random.Generator, half: float, cells: int = 4) -> callable:  
     return f
 
 
+def _log_pose(pts: np.ndarray, tree: cKDTree | None, x: float, y: float) -> tuple[float | None, float]:
+    """Heading across the nearest trunk's direction and a length that stays clear of trunks."""
+    if tree is None or len(pts) < 2:
+        return None, 9.0
+    dist, near = tree.query([x, y], k=2)
+    away = pts[near[0]] - [x, y]
+    return float(np.arctan2(away[1], away[0]) + np.pi / 2), float(min(9.0, 2 * dist[1] - 2.0))
+
+
 @register_world("forest", "Forest-v0")
 def build_forest(spec: WorldSpec) -> World:
     """Generate the forest of ``spec`` (see module docstring)."""
@@ -114,8 +123,9 @@ def build_forest(spec: WorldSpec) -> World:
         objects.append(plants.fir(rng, x, y, obstacles, height=(3.5, 7.0), crown_base=(0.6, 1.5)))
     for x, y in free_spots(int(area * 0.0022), 2.5):
         objects.append(plants.rock(rng, x, y, obstacles, red=rng.random() < 0.25))
-    for x, y in free_spots(int(area * 0.0008), 5.0):
-        objects.append(plants.log(rng, x, y, obstacles,
+    for x, y in free_spots(int(area * 0.0008), 2.0):
+        yaw, length = _log_pose(pts, tree_tree, x, y)
+        objects.append(plants.log(rng, x, y, obstacles, yaw=yaw, max_length=length,
                                   material="redwood_bark" if rng.random() < 0.5 else "bark"))
     for x, y in free_spots(int(area * 0.0006), 1.5):
         objects.append(plants.stump(rng, x, y, obstacles))

@@ -139,11 +139,14 @@ def rock(rng: Rng, x: float, y: float, obstacles: ObstacleList, red: bool = Fals
     return SceneObject("rock", (("red_rock" if red else "rock", part),))
 
 
-def log(rng: Rng, x: float, y: float, obstacles: ObstacleList, material: str = "bark") -> SceneObject:
-    """A fallen log lying on the ground, 3-9 m long, 0.25-0.5 m radius, random heading."""
+def log(rng: Rng, x: float, y: float, obstacles: ObstacleList, material: str = "bark",
+        yaw: float | None = None, max_length: float = 9.0) -> SceneObject:
+    """A fallen log lying on the ground, 3-``max_length`` m long, 0.25-0.5 m radius, heading
+    ``yaw`` (radians; random when None)."""
     r = rng.uniform(0.25, 0.5)
-    length = rng.uniform(3.0, 9.0)
-    rot = geo.rotation_zy(rng.uniform(0, 2 * np.pi), np.pi / 2)
+    length = rng.uniform(3.0, max(3.0, max_length))
+    heading = rng.uniform(0, 2 * np.pi) if yaw is None else yaw
+    rot = geo.rotation_zy(heading, np.pi / 2)
     axis = rot[:, 2]
     start = np.array([x, y, r]) - axis * length / 2.0
     part = geo.frustum(start, r, r * 0.85, length, 8, rot=rot, uv_offset=_uv(rng), caps=True)
