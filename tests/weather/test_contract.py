@@ -95,3 +95,12 @@ def test_float64_depth_gives_the_same_frame(scene, name: str) -> None:
     a = weather.apply(scene.rgb, scene.depth, frame_rng(4, 4))
     b = weather.apply(scene.rgb, scene.depth.astype(np.float64), frame_rng(4, 4))
     np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_views_give_the_same_frame_as_contiguous_copies(scene, name: str) -> None:
+    rgb_view, depth_view = scene.rgb[::-1, ::-1], scene.depth[::-1, ::-1]  # negative strides
+    weather = make_weather(name)
+    a = weather.apply(rgb_view, depth_view, frame_rng(8, 1))
+    b = weather.apply(rgb_view.copy(), depth_view.copy(), frame_rng(8, 1))
+    np.testing.assert_array_equal(a, b)

@@ -53,7 +53,10 @@ def clamp_depth(depth: np.ndarray, far: float = FAR_DEPTH_M) -> np.ndarray:
 
 
 def to_uint8(img: np.ndarray) -> np.ndarray:
-    """Round a float image (H, W, 3) in 0-255 to uint8, clipping out-of-range values."""
+    """Round a float image (H, W, 3) in 0-255 to uint8, clipping out-of-range values.
+
+    A float32 ``img`` is used as scratch space (overwritten); pass only temporaries.
+    """
     out = np.clip(img, 0.0, 255.0, out=img if img.dtype == np.float32 else None)
     return np.rint(out, out=out).astype(np.uint8)
 

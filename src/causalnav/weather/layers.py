@@ -68,6 +68,8 @@ def blend_sparse(
     ``img`` is float32 (H, W, 3); only the covered pixels are touched (a particle layer covers
     a small part of the frame, so this is several times cheaper than a full-frame blend).
     """
+    if not img.flags.c_contiguous:  # reshape would copy, and the writes would be lost
+        raise ValueError("blend_sparse needs a C-contiguous image")
     flat = img.reshape(-1, 3)
     idx = np.flatnonzero(alpha)
     a = alpha.ravel()[idx][:, None]

@@ -34,7 +34,10 @@ REFERENCE_WIDTH = 256
 
 @dataclass(frozen=True)
 class Rain(Weather):
-    """Rain: streaks + attenuation + contrast loss (+ lens drops). Counts are at intensity 1.
+    """Rain: streaks + attenuation + contrast loss (+ lens drops).
+
+    Intensity ``k`` multiplies the streak and lens-drop counts, the extinction coefficient,
+    the darkening and the contrast loss (the last two capped at 1); counts are at ``k = 1``.
 
     Attributes:
         streaks: mean number of streaks per frame per 256 px of image width (Poisson).
@@ -110,7 +113,8 @@ class Rain(Weather):
         n = int(rng.poisson(self.streaks * self.intensity * w / REFERENCE_WIDTH))
         length = self.streak_length * h * rng.uniform(0.6, 1.4, n)
         z = rng.uniform(*self.drop_depth_m, n)
-        x0 = rng.uniform(-abs(self.slant) * length.max(initial=0.0), w, n)
+        drift = self.slant * length.max(initial=0.0)  # widest sideways travel of a streak
+        x0 = rng.uniform(min(0.0, -drift), w + max(0.0, -drift), n)
         y0 = rng.uniform(-length.max(initial=0.0), h, n)
         opacity = self.streak_opacity * rng.uniform(0.5, 1.0, n)
         samples = max(2, int(np.ceil(length.max(initial=1.0))) + 1)
