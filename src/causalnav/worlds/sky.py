@@ -47,47 +47,52 @@ def _sample_periodic(grid: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarr
     return top * (1 - fy) + bot * fy
 
 
-@lru_cache(maxsize=64)
-def _sky_bytes(seed: int, width: int, top: tuple[float, float, float],
+def sky_colour(directions: np.ndarray, seed: int, top: tuple[float, float, float],
                horizon: tuple[float, float, float], sun_dir: tuple[float, float, float],
-               sun_colour: tuple[float, float, float], cloud_cover: float) -> bytes:
+               sun_colour: tuple[float, float, float], cloud_cover: float) -> np.ndarray:
+    """RGB in [0, 1] ``(..., 3)`` of the sky seen along unit world ``directions (..., 3)``.
+
+    Args:
+        seed: world seed (cloud pattern).
+        top, horizon: sky colours at the zenith and at the horizon, RGB in [0, 1].
+        sun_dir: direction the sunlight travels (world frame); the glow sits opposite.
+        sun_colour: RGB of the glow.
+        cloud_cover: 0 (clear) .. 1 (overcast).
+    """
     rng = np.random.default_rng([seed, 4242])
-    d = face_directions(width)
+    d = np.asarray(directions, dtype=np.float64)
     z = d[..., 2]
     up = np.clip(z, 0.0, 1.0)[..., None]
     t_top, t_hor = np.asarray(top), np.asarray(horizon)
-    rgb = t_hor + (t_top - t_hor) * (up ** 0.6)
-    below = z < 0
-    rgb[below] = t_hor * 0.85  # beyond the ground plane's edge
+    rgb = t_hor + (t_top - t_hor) * (up**0.6)
+    rgb[z < 0] = t_hor * 0.85  # beyond the ground plane's edge
     # glow around the sun (light travels along sun_dir; the sun is at -sun_dir)
     to_sun = -np.asarray(sun_dir) / np.linalg.norm(sun_dir)
-    cosang = np.clip(d @ to_sun, -1.0, 1.0)[..., None]
-    rgb = rgb + np.asarray(sun_colour) * (0.35 * cosang.clip(0) ** 24 + 0.9 * cosang.clip(0) ** 600)
-    # clouds on a plane above the world
+    cosang = np.clip(d @ to_sun, 0.0, 1.0)[..., None]
+    rgb = rgb + np.asarray(sun_colour) * (0.35 * cosang**24 + 0.9 * cosang**600)
+    # clouds on a plane above the world, fading into the horizon haze
     grid = fbm(rng, 256, 4, 6)
     zz = np.maximum(z, 0.03)
     n = _sample_periodic(grid, d[..., 0] / zz * 0.35, d[..., 1] / zz * 0.35)
     dens = np.clip((n - (1.0 - cloud_cover) * 0.75 - 0.15) * 4.0, 0.0, 1.0)
-    dens *= np.clip(z / 0.08, 0.0, 1.0)  # fade into the horizon haze
+    dens *= np.clip(z / 0.08, 0.0, 1.0)
     shade = (0.85 + 0.15 * np.clip((n - 0.5) * 3.0, -1.0, 1.0))[..., None]
     cloud = np.asarray([0.97, 0.97, 0.98]) * shade
-    rgb = rgb * (1 - dens[..., None]) + cloud * dens[..., None]
-    out = np.clip(np.round(rgb * 255.0), 0, 255).astype(np.uint8)
+    return np.clip(rgb * (1 - dens[..., None]) + cloud * dens[..., None], 0.0, 1.0)
+
+
+@lru_cache(maxsize=64)
+def _sky_bytes(seed: int, width: int, top: tuple[float, float, float],
+               horizon: tuple[float, float, float], sun_dir: tuple[float, float, float],
+               sun_colour: tuple[float, float, float], cloud_cover: float) -> bytes:
+    rgb = sky_colour(face_directions(width), seed, top, horizon, sun_dir, sun_colour, cloud_cover)
+    out = np.round(rgb * 255.0).astype(np.uint8)
     return out.reshape(6 * width, width, 3).tobytes()
 
 
 def sky_bytes(seed: int, width: int, top: tuple[float, float, float],
               horizon: tuple[float, float, float], sun_dir: tuple[float, float, float],
               sun_colour: tuple[float, float, float], cloud_cover: float) -> bytes:
-    """RGB bytes of a ``(6 width, width)`` skybox for one world (cached per arguments).
-
-    Args:
-        seed: world seed (cloud pattern).
-        width: face side in texels.
-        top, horizon: sky colours at the zenith and at the horizon, RGB in [0, 1].
-        sun_dir: direction the sunlight travels (world frame); the glow sits opposite.
-        sun_colour: RGB of the glow.
-        cloud_cover: 0 (clear) .. 1 (overcast).
-    """
+    """RGB bytes of a ``(6 width, width)`` MuJoCo skybox of :func:`sky_colour` (cached)."""
     return _sky_bytes(seed, width, tuple(top), tuple(horizon), tuple(sun_dir), tuple(sun_colour),
                       float(cloud_cover))
