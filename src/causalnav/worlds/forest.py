@@ -8,6 +8,8 @@ Distractors: autumn-red broadleaf trees and shrubs, red sandstone rocks, redwood
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -30,14 +32,16 @@ FOREST_MATERIALS = (
 )
 
 CELL = 6.0  # metres between tree candidates at density 1
+EDGE = 12.0  # metres of trees (no undergrowth) beyond the flyable bounds on every side
 
 
 def _stream(spec: WorldSpec, name: int) -> np.random.Generator:
     return np.random.default_rng([spec.seed, 1001, name])
 
 
-def _field(rng: np.random.Generator, half: float, cells: int = 4) -> callable:  # type: ignore[valid-type]
-    """A smooth random field over the world: ``f(x, y) -> [0, 1]`` (vectorised)."""
+def _field(rng: np.random.Generator, half: float, cells: int = 4
+           ) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    """A smooth random field over ``[-half, half]^2``: ``f(x, y) -> [0, 1]`` (vectorised)."""
     grid = periodic_noise(rng, 64, cells)
 
     def f(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -70,21 +74,23 @@ def build_forest(spec: WorldSpec) -> World:
     clear_c = rng.uniform(-half * 0.85, half * 0.85, (n_clear, 2))
     clear_r = rng.uniform(6.0, 14.0, n_clear)
 
-    # tree candidates on a jittered grid
+    # tree candidates on a jittered grid, continuing EDGE metres beyond the flyable bounds so
+    # the forest does not end at the world's edge
     cell = CELL / np.sqrt(spec.density)
-    n = int(np.floor(spec.size / cell))
+    outer = half + EDGE
+    n = int(np.floor(2 * outer / cell))
     gx, gy = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
-    base = (np.stack([gx.ravel(), gy.ravel()], 1) + 0.5) * cell - half
+    base = (np.stack([gx.ravel(), gy.ravel()], 1) + 0.5) * cell - outer
     rng = _stream(spec, 1)
     pts = base + rng.uniform(-0.22, 0.22, base.shape) * cell
     keep = rng.random(len(pts)) < 0.9
     d_clear = np.linalg.norm(pts[:, None, :] - clear_c[None], axis=2)
     keep &= np.all(d_clear > clear_r[None], axis=1)
-    sparse = _field(_stream(spec, 2), half)(pts[:, 0], pts[:, 1])
+    sparse = _field(_stream(spec, 2), outer)(pts[:, 0], pts[:, 1])
     keep &= sparse < 0.8  # thin patches
     pts = pts[keep]
 
-    species_field = _field(_stream(spec, 3), half, cells=4)(pts[:, 0], pts[:, 1])
+    species_field = _field(_stream(spec, 3), outer, cells=4)(pts[:, 0], pts[:, 1])
     rng = _stream(spec, 4)
     roll = rng.random(len(pts))
     trunk_r = np.zeros(len(pts))

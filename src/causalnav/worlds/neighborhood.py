@@ -1,9 +1,10 @@
 """``Neighborhood-v0``: suburban streets with houses, yards, fences, cars, poles and street trees.
 
-Layout: parallel streets along x (one every ~45 m) and one cross street along y. Each street
+Layout: parallel streets along x (one every ~56 m) and one cross street along y. Each street
 has sidewalks and a grass verge with street trees, lamps and utility poles; houses stand on
 lots along both sides, facing the street, with driveways, hedges, shrubs, mailboxes, backyard
-trees and fences on the back lot lines. Cars park along the curbs.
+trees, sheds and fences on the back lot lines. Cars park along the curbs and in driveways.
+A belt of woodland surrounds the flyable area so that views do not end in a void.
 Distractors: red cars, red mailboxes, red hydrants, red-tiled roofs, brick, autumn-red trees.
 """
 
@@ -195,6 +196,22 @@ def _lots(rng: np.random.Generator, offset: float, side: int, lo: float, hi: flo
     return objs
 
 
+def _tree_line(rng: np.random.Generator, half: float, obstacles: ObstacleList) -> list[SceneObject]:
+    """A belt of woodland just outside the flyable bounds, so the view does not end in a void."""
+    objs: list[SceneObject] = []
+    for row_lo, row_hi in ((3.0, 7.0), (9.0, 14.0)):
+        for side in range(4):
+            along = np.arange(-half - row_hi, half + row_hi, 9.0) + rng.uniform(-3.0, 3.0)
+            for a in along:
+                off = half + rng.uniform(row_lo, row_hi)
+                x, y = [(a, off), (a, -off), (off, a), (-off, a)][side]
+                if rng.random() < 0.4:
+                    objs.append(plants.fir(rng, x, y, obstacles))
+                else:
+                    objs.append(plants.broadleaf(rng, x, y, obstacles, red=rng.random() < 0.1))
+    return objs
+
+
 @register_world("neighborhood", "Neighborhood-v0")
 def build_neighborhood(spec: WorldSpec) -> World:
     """Generate the neighborhood of ``spec`` (see module docstring)."""
@@ -222,6 +239,7 @@ def build_neighborhood(spec: WorldSpec) -> World:
             objects += _lots(rng, float(y), side, -half, half, lot_depth, obstacles,
                              spec.density, skip_x)
 
+    objects += _tree_line(_stream(spec, 4), half, obstacles)
     lighting = random_lighting(_stream(spec, 3), warm=0.4)
     return World(
         spec=spec,
