@@ -102,6 +102,8 @@ def test_interrupted_run_resumes_to_the_same_weights(
     assert not json.loads((crashed / "summary.json").read_text())["finished"]
     assert train(config) == crashed  # the same command again resumes from last.ckpt
     assert_same_training_state(straight_run, crashed)
+    train(config)  # a finished run: nothing more to do, nothing changes
+    assert_same_training_state(straight_run, crashed)
 
     # stopping after 1 epoch and asking for 2 later continues the same way
     extended = train(small_config(out=str(tmp_path / "ext"), epochs=1))
