@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import json
 import math
 
+import numpy as np
 import pytest
 
 from causalnav.errors import ConfigError
@@ -17,11 +19,17 @@ def test_both_kinds_are_registered_with_versioned_ids() -> None:
     assert set(WORLD_IDS.values()) <= set(WORLD_KINDS)
 
 
-def test_round_trip_through_dict() -> None:
+def test_round_trip_through_json() -> None:
     spec = WorldSpec("forest", seed=11, size=150.0, density=0.7, texture_size=128)
     d = spec.to_dict()
     assert d == {"kind": "forest", "seed": 11, "size": 150.0, "density": 0.7, "texture_size": 128}
-    assert WorldSpec.from_dict(d) == spec
+    assert WorldSpec.from_dict(json.loads(json.dumps(d))) == spec
+
+
+def test_numpy_numbers_are_accepted_and_stored_as_python_numbers() -> None:
+    spec = WorldSpec("neighborhood", seed=np.int64(4), size=np.float32(130.0), texture_size=np.int32(64))
+    assert type(spec.seed) is int and type(spec.size) is float and type(spec.texture_size) is int
+    assert json.loads(json.dumps(spec.to_dict()))["seed"] == 4
 
 
 def test_default_world_is_at_least_120_m() -> None:

@@ -7,6 +7,7 @@ through :meth:`WorldSpec.to_dict` / :meth:`WorldSpec.from_dict`.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
@@ -43,8 +44,9 @@ class WorldSpec:
 
         if self.kind not in WORLD_KINDS:
             raise unknown_name("world kind", self.kind, WORLD_KINDS)
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int):
+        if isinstance(self.seed, bool) or not isinstance(self.seed, numbers.Integral):
             raise ConfigError(f"world seed must be an int, got {self.seed!r}")
+        object.__setattr__(self, "seed", int(self.seed))
         if not 0 <= self.seed < 2**63:
             raise ConfigError(f"world seed must be in [0, 2**63), got {self.seed}")
         if not _is_number(self.size) or not MIN_SIZE <= self.size <= MAX_SIZE:
@@ -60,6 +62,7 @@ class WorldSpec:
             raise ConfigError(
                 f"texture_size must be one of {TEXTURE_SIZES}, got {self.texture_size!r}"
             )
+        object.__setattr__(self, "texture_size", int(self.texture_size))
         object.__setattr__(self, "size", float(self.size))
         object.__setattr__(self, "density", float(self.density))
 
@@ -80,4 +83,4 @@ class WorldSpec:
 
 
 def _is_number(x: object) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+    return isinstance(x, numbers.Real) and not isinstance(x, bool) and math.isfinite(x)
