@@ -7,6 +7,7 @@ reference bit for bit, so resuming and the number of workers change nothing.
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -26,10 +27,23 @@ ARGS = ["--task", "static", "--world", "forest", "--episodes", "2", "--seed", "3
         "--image-size", "16", "--weather", "clear"]
 
 
+def _drop_code_version(doc: object) -> object:
+    if isinstance(doc, dict):
+        return {k: _drop_code_version(v) for k, v in doc.items() if k != "code_version"}
+    return doc
+
+
 def _tree(root: Path) -> dict[str, bytes]:
-    """Every file under ``root`` (relative path -> bytes)."""
-    return {p.relative_to(root).as_posix(): p.read_bytes()
-            for p in sorted(root.rglob("*")) if p.is_file()}
+    """Every file under ``root`` (relative path -> bytes); in JSON files the ``code_version``
+    entries are dropped (other engineers commit while the test runs, which moves HEAD)."""
+    files: dict[str, bytes] = {}
+    for p in sorted(root.rglob("*")):
+        if p.is_file():
+            raw = p.read_bytes()
+            if p.suffix == ".json":
+                raw = json.dumps(_drop_code_version(json.loads(raw)), sort_keys=True).encode()
+            files[p.relative_to(root).as_posix()] = raw
+    return files
 
 
 @pytest.fixture(scope="module")

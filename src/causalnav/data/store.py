@@ -34,7 +34,14 @@ import warnings
 from pathlib import Path
 from typing import Any
 
+# numcodecs and zarr are imported at module level on purpose: Blosc's zstd must bind to the copy
+# bundled with numcodecs. If Mesa (loaded by the first EGL render) brings the system libzstd in
+# first, a later-loaded Blosc binds to that one and compresses to different (still valid) bytes,
+# and the dataset would no longer be byte-identical whatever the number of workers.
+import numcodecs.blosc
 import numpy as np
+import zarr
+from zarr.codecs import BloscCodec, Crc32cCodec
 
 from causalnav.data.manifest import (
     EpisodeEntry,
@@ -46,6 +53,11 @@ from causalnav.data.manifest import (
 )
 from causalnav.data.schema import ARRAY_NAMES, ARRAY_SPECS, IMAGE, Episode
 from causalnav.errors import ConfigError, DataError
+
+# Multi-threaded Blosc writes the blocks of a chunk in the order its threads finish them: valid,
+# but not the same bytes twice. One thread per chunk keeps stores byte-identical (zarr already
+# compresses several chunks at once).
+numcodecs.blosc.use_threads = False
 
 EPISODES_GROUP = "episodes"
 PARTIAL_DIR = ".partial"
@@ -61,10 +73,8 @@ class CorruptEpisodeWarning(UserWarning):
 
 
 def _compressors(name: str) -> list[Any]:
-    from zarr.codecs import BloscCodec, Crc32cCodec
-
     if name == IMAGE:
-        blosc = BloscCodec(cname="zstd", clevel=3, shuffle="bitshuffle")
+        blosc = BloscCodec(cname="zstd", clevel=3, shuffle="noshuffle")  # uint8: shuffles only cost ratio
     else:
         blosc = BloscCodec(cname="zstd", clevel=5, shuffle="shuffle")
     return [blosc, Crc32cCodec()]
@@ -90,8 +100,6 @@ def _is_empty_dir(path: Path) -> bool:
 
 
 def _init_store(root: Path) -> None:
-    import zarr
-
     zarr.open_group(str(root), mode="w", zarr_format=3, attributes=dict(ROOT_ATTRS))
     zarr.open_group(str(root / EPISODES_GROUP), mode="w", zarr_format=3)
 
@@ -104,8 +112,6 @@ def write_episode_group(
     Does not touch the manifest (so worker processes may call it); the caller records the entry
     with :meth:`DatasetWriter.record`. Raises ``DataError`` when the slot already exists.
     """
-    import zarr
-
     from causalnav import code_version
 
     episode.validate()
