@@ -163,6 +163,9 @@ class ExpertPilot:
         """Re-plan to the task's goal; return an abort reason or None."""
         goal = self.task.goal
         assert goal is not None
+        if self.vmap.occupied(np.asarray(goal)[None])[0] and self.task.retarget(pos):
+            goal = self.task.goal  # the inflated map closed in on it: the task may move it
+            assert goal is not None
         self.last_plan = step
         self.goal = np.array(goal, dtype=np.float64)
         self.stats["plans"] += 1

@@ -45,6 +45,9 @@ class PlannerConfig:
         z_max: highest voxel centre the path may use, m.
         z_margin: metres the box extends above the higher of start and goal.
         resolution: spacing of the spline samples used for checks and pursuit, m.
+        goal_tolerance: when the goal's voxel is occupied in the inflated map (but holds no
+            lidar point), the search also ends at a free voxel whose centre is within this
+            distance of the goal (m); the path then ends at that voxel's centre.
     """
 
     max_expansions: int = 6000
@@ -54,6 +57,7 @@ class PlannerConfig:
     z_max: float = 40.0
     z_margin: float = 4.0
     resolution: float = 0.1
+    goal_tolerance: float = 1.0
 
     def __post_init__(self) -> None:
         if self.max_expansions < 1:
@@ -68,6 +72,8 @@ class PlannerConfig:
             raise ConfigError(f"z_min={self.z_min} must be below z_max={self.z_max} (m)")
         if self.resolution <= 0:
             raise ConfigError(f"resolution={self.resolution} must be > 0 m")
+        if self.goal_tolerance < 0:
+            raise ConfigError(f"goal_tolerance={self.goal_tolerance} must be >= 0 m")
 
     def to_dict(self) -> dict[str, float]:
         return asdict(self)
@@ -180,9 +186,13 @@ def plan_path(
     g0 = np.clip(box.grid.index_of(p0[None])[0], 1, box.shape - 2)
     g1 = np.clip(box.grid.index_of(p1[None])[0], 1, box.shape - 2)
     s_flat, t_flat = int(box.flat(g0)), int(box.flat(g1))
+    goal_blocked = not box.free[t_flat]
     box.free[s_flat] = True
     box.free[t_flat] = True
     goal_grid = p1 / vs - box.grid.origin
+    goal_cells = {t_flat}
+    if goal_blocked:
+        goal_cells |= _goal_region(box, g1, goal_grid, cfg.goal_tolerance / vs)
     visible = _visibility_fn(box, goal_grid, visibility, vs) if visibility else None
 
     n_cells = box.free.shape[0]
@@ -201,7 +211,7 @@ def plan_path(
             continue
         closed[cur] = True
         expansions += 1
-        if cur == t_flat:
+        if cur in goal_cells:
             found = True
             break
         nbrs = cur + box.moves
@@ -221,12 +231,32 @@ def plan_path(
             counter += 1
     if not found:
         return PlanResult(None, UNREACHABLE, expansions, empty)
+    if cur != t_flat:  # stopped at a free voxel next to the goal: end the path there
+        p1 = box.grid.center_of(box.unflat(np.array([cur]))[0:1])[0]
+        t_flat = cur
     chain = [t_flat]
     while chain[-1] != s_flat:
         chain.append(int(parent[chain[-1]]))
     cells = box.unflat(np.array(chain[::-1], dtype=np.int64))
     path = _smooth(box, cells, p0, p1, vs, cfg.resolution, {s_flat, t_flat})
     return PlanResult(path, "ok", expansions, box.grid.center_of(cells))
+
+
+def _goal_region(
+    box: _Box, g1: NDArray[np.int64], goal_grid: NDArray[np.float64], radius: float
+) -> set[int]:
+    """Flat cells that end the search: the goal's cell and the free cells within ``radius``
+    voxels of the goal point."""
+    r = int(np.ceil(radius))
+    rng = np.arange(-r, r + 1)
+    offs = np.stack(np.meshgrid(rng, rng, rng, indexing="ij"), axis=-1).reshape(-1, 3)
+    cells = g1 + offs
+    cells = cells[np.all((cells >= 1) & (cells < box.shape - 1), axis=1)]
+    near = np.linalg.norm(cells - goal_grid, axis=1) <= radius
+    flat = box.flat(cells[near])
+    out = {int(c) for c in flat[box.free[flat]]}
+    out.add(int(box.flat(g1)))
+    return out
 
 
 def _visibility_fn(

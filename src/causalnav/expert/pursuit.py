@@ -22,7 +22,8 @@ class PursuitConfig:
         lookahead_time: look-ahead distance = ``max(min_lookahead, speed * lookahead_time)``, s.
         min_lookahead: shortest look-ahead distance, m.
         slow_radius: within this distance (m) of the path's end the speed falls linearly to
-            ``min_speed`` so the drone arrives without overshooting.
+            ``min_speed`` (and to zero over the last 0.5 m) so the drone arrives without
+            overshooting.
         min_speed: speed near the end, m/s.
         search_window: how far ahead of the current progress (m) the nearest-point search looks;
             progress along the path never goes backwards.
@@ -95,7 +96,9 @@ class PurePursuit:
         to_end = float(np.linalg.norm(self.path.end - p))
         speed = c.speed
         if c.slow_radius > 0 and to_end < c.slow_radius and self.remaining() < c.slow_radius:
+            # linear from cruise speed to min_speed at the end, then proportional within 0.5 m
             speed = c.min_speed + (c.speed - c.min_speed) * to_end / c.slow_radius
+            speed = min(speed, c.min_speed * to_end / 0.5)
         delta = look - p
         dist = float(np.linalg.norm(delta))
         if dist < 1e-6:
