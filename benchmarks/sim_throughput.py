@@ -17,7 +17,6 @@ import time
 from collections.abc import Callable
 
 import gymnasium as gym
-import mujoco
 import numpy as np
 
 import causalnav  # noqa: F401  (headless GL before mujoco)
@@ -78,9 +77,10 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--weather", default="Fog-v0", help="weather applied in the env.step figure")
     parser.add_argument("--seconds", type=float, default=2.0, help="measuring time per figure")
-    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--rounds", type=int, default=8, help="interleaved rounds per figure (median)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
+    import mujoco  # after causalnav, which selects the headless GL backend
 
     env_id = {"forest": "causalnav/Forest-v0", "neighborhood": "causalnav/Neighborhood-v0"}[args.world]
     env = gym.make(env_id, weather=args.weather, image_size=128)
@@ -89,6 +89,10 @@ def main() -> None:
     for _ in range(20):
         step()
     rss_one_env = rss_mb()
+    for k in range(1, 9):  # new worlds: memory must not creep
+        env.reset(seed=args.seed + k)
+    rss_after_worlds = rss_mb()
+    step.env.reset(seed=args.seed)
     model, data = base.model, base.data  # type: ignore[attr-defined]
 
     bare = mujoco.Renderer(model, 128, 128)
@@ -144,6 +148,7 @@ def main() -> None:
         "rgb_depth_seg_fps_256": r256["rgbds"],
         "base_env_steps_per_s_128_no_weather": physics,
         "env_rss_mb": rss_one_env,
+        "env_rss_mb_after_8_new_worlds": rss_after_worlds,
         "geoms_merged": n_geom[0],
         "geoms_per_geom": n_geom[1],
     }
@@ -159,6 +164,7 @@ def main() -> None:
         ("256 px RGB + depth + segmentation", f"{results['rgb_depth_seg_fps_256']:.1f} fps"),
         ("base env.step 128 px, no weather wrapper", f"{physics:.1f} steps/s"),
         ("process RSS with one env", f"{rss_one_env:.0f} MB (target < 500)"),
+        ("  after resets into 8 new worlds", f"{rss_after_worlds:.0f} MB"),
     ]
     width = max(len(r[0]) for r in rows)
     print(f"sim throughput, world {args.world} seed {args.seed}")

@@ -13,7 +13,11 @@ cached, so resets into the same world are cheap.
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
+import gc
 import math
+import sys
 from collections import OrderedDict
 from typing import Any
 
@@ -33,8 +37,22 @@ from causalnav.sim.tasks import Task, make_task
 #: Sub-streams of the episode seed: `default_rng([episode_seed, stream])`.
 WORLD_STREAM, START_STREAM, TASK_STREAM = 0, 1, 2
 #: Compiled worlds kept per env (each holds its textures and meshes).
-WORLD_CACHE_SIZE = 3
+WORLD_CACHE_SIZE = 2
 SIM_STATE_KEYS = ("qpos", "qvel", "mocap_pos")
+
+
+def _release_memory() -> None:
+    """Collect garbage and hand freed heap pages back to the OS (glibc), after dropping a world.
+
+    Worlds are tens of MB of small arrays; without the trim a long run of resets into new worlds
+    keeps the freed pages and the env's resident memory creeps up.
+    """
+    gc.collect()
+    if sys.platform.startswith("linux"):
+        libc_name = ctypes.util.find_library("c")
+        libc = ctypes.CDLL(libc_name) if libc_name else None
+        if libc is not None and hasattr(libc, "malloc_trim"):
+            libc.malloc_trim(0)
 
 
 def derive_world_seed(episode_seed: int) -> int:
@@ -149,6 +167,7 @@ class CausalNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             self._cache[world_seed] = (world, scene)
             while len(self._cache) > WORLD_CACHE_SIZE:
                 self._cache.popitem(last=False)
+                _release_memory()
         self._close_sensors()
         self.world, self._scene, self.world_seed = world, scene, world_seed
         self.model = scene.model

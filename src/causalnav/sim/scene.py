@@ -33,7 +33,6 @@ class Scene:
 
     model: mujoco.MjModel
     drone: DroneHandles
-    spec: mujoco.MjSpec
 
 
 def compile_scene(world: SceneWorld, drone: DroneConfig, markers: MarkerConfig, max_image_size: int,
@@ -50,4 +49,4 @@ def compile_scene(world: SceneWorld, drone: DroneConfig, markers: MarkerConfig, 
     spec.visual.quality.offsamples = 0
     spec.visual.quality.shadowsize = 0
     model = spec.compile()
-    return Scene(model=model, drone=DroneHandles.from_model(model), spec=spec)
+    return Scene(model=model, drone=DroneHandles.from_model(model))
