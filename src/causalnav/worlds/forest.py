@@ -13,6 +13,7 @@ from collections.abc import Callable
 import numpy as np
 from scipy.spatial import cKDTree
 
+from causalnav.worlds import geometry as geo
 from causalnav.worlds import plants
 from causalnav.worlds.obstacles import ObstacleList
 from causalnav.worlds.registry import register_world
@@ -22,6 +23,7 @@ from causalnav.worlds.world import MaterialDef, SceneObject, World, random_light
 
 FOREST_MATERIALS = (
     MaterialDef("forest_floor", "forest_floor"),
+    MaterialDef("moss", "grass"),
     MaterialDef("redwood_bark", "redwood_bark"),
     MaterialDef("bark", "bark"),
     MaterialDef("conifer", "conifer"),
@@ -135,6 +137,16 @@ def build_forest(spec: WorldSpec) -> World:
                                   material="redwood_bark" if rng.random() < 0.5 else "bark"))
     for x, y in free_spots(int(area * 0.0006), 1.5):
         objects.append(plants.stump(rng, x, y, obstacles))
+
+    # moss and grass patches break up the tiled floor; clearings are grassy
+    rng = _stream(spec, 7)
+    for _ in range(int(area * 0.003)):
+        c = rng.uniform(-outer, outer, 2)
+        objects.append(SceneObject("ground", (("moss", geo.ground_patch(
+            c, rng.uniform(1.5, 6.0), rng, height=rng.uniform(0.01, 0.02))),)))
+    for c, r in zip(clear_c, clear_r, strict=True):
+        objects.append(SceneObject("ground", (("moss", geo.ground_patch(
+            c, r * 0.9, rng, sides=14, jitter=0.25, height=0.025)),)))
 
     lighting = random_lighting(_stream(spec, 6), warm=0.55)
     return World(

@@ -313,3 +313,28 @@ def quad(
     la, lb = np.linalg.norm(a), np.linalg.norm(b)
     uv = np.array([[-la, -lb], [la, -lb], [la, lb], [-la, lb]]) * uv_scale + np.asarray(uv_offset)
     return MeshPart(verts, np.array([[0, 1, 2], [0, 2, 3]], np.int32), uv)
+
+
+def ground_patch(
+    pos: Sequence[float],
+    radius: float,
+    rng: np.random.Generator,
+    *,
+    sides: int = 10,
+    jitter: float = 0.35,
+    height: float = 0.015,
+    uv_scale: float = 0.25,
+) -> MeshPart:
+    """Irregular flat polygon lying ``height`` m above the ground (moss, grass, mulch).
+
+    Texture coordinates follow world x, y (times ``uv_scale``), so patches of one material
+    line up with each other.
+    """
+    ang = np.sort(rng.uniform(0.0, 2 * np.pi, sides))
+    r = radius * rng.uniform(1.0 - jitter, 1.0, sides)
+    c = np.asarray(pos, dtype=np.float64)
+    rim = np.stack([c[0] + r * np.cos(ang), c[1] + r * np.sin(ang), np.full(sides, height)], 1)
+    verts = np.concatenate([[[c[0], c[1], height]], rim], axis=0)
+    k = np.arange(sides)
+    faces = np.stack([np.zeros_like(k), 1 + k, 1 + (k + 1) % sides], axis=1).astype(np.int32)
+    return MeshPart(verts, faces, verts[:, :2] * uv_scale)
