@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import csv
 import json
+import signal
+import subprocess
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -110,6 +113,39 @@ def test_interrupted_run_resumes_to_the_same_weights(
     assert [int(r["epoch"]) for r in metrics(extended)] == [-1, 0]
     train(small_config(out=str(tmp_path / "ext"), epochs=2))
     assert_same_training_state(straight_run, extended)
+
+
+CHILD = """
+import json, sys, time
+import lightning.pytorch as pl
+from causalnav.training import TrainConfig, train
+
+class Hang(pl.Callback):
+    def on_train_epoch_start(self, trainer, pl_module):
+        if trainer.current_epoch == 1:
+            print("EPOCH-1-STARTED", flush=True)
+            time.sleep(600)
+
+train(TrainConfig.from_dict(json.loads(sys.argv[1])), callbacks=[Hang()])
+"""
+
+
+def test_sigkilled_run_resumes_to_the_same_weights(
+    straight_run: Path, small_config: Callable[..., TrainConfig], tmp_path: Path
+) -> None:
+    config = small_config(out=str(tmp_path / "killed"))
+    child = subprocess.Popen([sys.executable, "-c", CHILD, json.dumps(config.to_dict())],
+                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    try:
+        assert child.stdout is not None
+        line = child.stdout.readline()  # blocks until epoch 0 is checkpointed and epoch 1 runs
+        assert line.strip() == "EPOCH-1-STARTED"
+    finally:
+        child.send_signal(signal.SIGKILL)
+        child.wait(timeout=60)
+    assert child.returncode == -signal.SIGKILL
+    run_dir = train(config)
+    assert_same_training_state(straight_run, run_dir)
 
 
 def _val_loss(policy: torch.nn.Module, dataset: Path, window: int) -> float:
