@@ -200,3 +200,12 @@ def test_a_seed_without_free_start_raises_a_clear_error() -> None:
     with pytest.raises(ConfigError, match="no free start"):
         e.reset(seed=1)
     e.close()
+
+
+def test_render_mode_rgb_array_returns_the_clear_camera_image() -> None:
+    e = CausalNavEnv(world="forest", render_mode="rgb_array", **SMALL)  # type: ignore[arg-type]
+    obs, _ = e.reset(seed=9)
+    assert np.array_equal(e.render(), obs["image"])
+    e.close()
+    with pytest.raises(ConfigError, match="render_mode"):
+        CausalNavEnv(world="forest", render_mode="human")

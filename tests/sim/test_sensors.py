@@ -156,3 +156,24 @@ def test_bad_lidar_config_is_rejected(kwargs: dict[str, object]) -> None:
 def test_bad_image_size_is_rejected(size: object) -> None:
     with pytest.raises(ConfigError, match="image_size"):
         validate_image_size(size)
+
+
+def test_field_of_view_is_configurable(small_scene: Scene, place: Place) -> None:
+    wide = CameraRenderer(small_scene.model, 64, small_scene.drone.camera_id)
+    model = small_scene.model
+    data = mujoco.MjData(model)
+    place(small_scene, data, (6.0, 3.0, 2.0))  # 6 m in front of the 0.6 m trunk at (12, 3)
+    wide_frame = wide.render(data)
+    f90 = wide.intrinsics()[0, 0]
+    model.cam_fovy[small_scene.drone.camera_id] = 60.0  # as DroneConfig(camera_fovy_deg=60) builds it
+    try:
+        narrow_frame = wide.render(data)
+        assert wide.intrinsics()[0, 0] == pytest.approx(32.0 / np.tan(np.radians(30.0)))
+        assert f90 == pytest.approx(32.0)
+        # a narrower view magnifies: the centre pixel sees the same point, the edges see less
+        assert narrow_frame.depth[32, 32] == pytest.approx(wide_frame.depth[32, 32], rel=0.02)
+        assert wide_frame.depth[32, 32] == pytest.approx(6.0 - 0.6 - 0.17, abs=0.05)
+        assert not np.array_equal(narrow_frame.rgb, wide_frame.rgb)
+    finally:
+        model.cam_fovy[small_scene.drone.camera_id] = 90.0
+        wide.close()
