@@ -80,27 +80,52 @@ def fir(rng: Rng, x: float, y: float, obstacles: ObstacleList,
     return SceneObject("fir", tuple(parts))
 
 
+def _crown_blobs(rng: Rng, h: float, style: str) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(centre offset (3,), semi-axes (3,)) of the blobs of a broadleaf crown ``h`` m tall."""
+    blobs = []
+    if style == "columnar":  # poplar / cypress: one tall narrow crown
+        rz = min(rng.uniform(3.0, 6.0), (h - 3.5) / 2)
+        rx = rng.uniform(1.0, 1.7)
+        blobs.append((np.array([0.0, 0.0, h - rz]), np.array([rx, rx * rng.uniform(0.85, 1.0), rz])))
+    elif style == "spreading":  # oak-like: a wide, flat crown of a few lobes
+        crown_r = rng.uniform(3.5, 5.0)
+        for _ in range(int(rng.integers(2, 4))):
+            rz = rng.uniform(1.4, 2.2)
+            off = rng.normal(0.0, 0.3 * crown_r, 2)
+            cz = max(3.5 + rz, h - rz * rng.uniform(1.0, 1.4))
+            blobs.append((np.array([off[0], off[1], cz]),
+                          np.array([crown_r * rng.uniform(0.7, 1.0), crown_r * rng.uniform(0.7, 1.0), rz])))
+    else:  # clustered: 2-4 lumpy blobs
+        crown_r = rng.uniform(2.0, 4.0)
+        for _ in range(int(rng.integers(2, 5))):
+            rz = rng.uniform(1.4, 2.8)
+            off = rng.normal(0.0, 0.35 * crown_r, 2)
+            cz = max(3.5 + rz, h - rz * rng.uniform(0.9, 1.6))
+            blobs.append((np.array([off[0], off[1], cz]),
+                          np.array([crown_r * rng.uniform(0.6, 1.0), crown_r * rng.uniform(0.6, 1.0), rz])))
+    return blobs
+
+
 def broadleaf(rng: Rng, x: float, y: float, obstacles: ObstacleList, red: bool = False,
               height: tuple[float, float] = (8.0, 18.0)) -> SceneObject:
-    """A deciduous tree: 8-18 m, a crown of 2-4 lumpy blobs starting >= 3.5 m up.
+    """A deciduous tree: 8-18 m, a clustered, columnar or spreading crown >= 3.5 m up.
 
-    ``red`` gives it autumn-red leaves (a distractor).
+    The trunk reaches into the lowest crown blob. ``red`` gives it autumn-red leaves
+    (a distractor).
     """
     h = rng.uniform(*height)
     r = rng.uniform(0.18, 0.4)
-    parts = _trunk(rng, x, y, r, h * 0.7, "bark", obstacles, sides=7)
+    style = str(rng.choice(["clustered", "columnar", "spreading"], p=[0.6, 0.15, 0.25]))
+    blobs = _crown_blobs(rng, h, style)
+    trunk_h = min(c[2] for c, _ in blobs)
+    parts = _trunk(rng, x, y, r * (1.3 if style == "spreading" else 1.0), trunk_h, "bark",
+                   obstacles, sides=7)
     material = "red_leaves" if red else "leaves"
-    n_blobs = int(rng.integers(2, 5))
-    crown_r = rng.uniform(2.0, 4.0)
-    for _ in range(n_blobs):
-        rz = rng.uniform(1.4, 2.8)
-        rx, ry = crown_r * rng.uniform(0.6, 1.0), crown_r * rng.uniform(0.6, 1.0)
-        cz = max(3.5 + rz, h - rz * rng.uniform(0.9, 1.6))
-        off = rng.normal(0.0, 0.35 * crown_r, 2)
-        c = [x + off[0], y + off[1], cz]
-        parts.append((material, geo.blob(c, [rx, ry, rz], rng, lon=8, lat=5, jitter=0.15,
+    for off, radii in blobs:
+        c = [x + off[0], y + off[1], off[2]]
+        parts.append((material, geo.blob(c, radii, rng, lon=8, lat=5, jitter=0.15,
                                          uv_offset=_uv(rng))))
-        obstacles.add(ELLIPSOID, c, [rx * 0.92, ry * 0.92, rz * 0.92], "crown")
+        obstacles.add(ELLIPSOID, c, radii * 0.92, "crown")
     return SceneObject("broadleaf", tuple(parts))
 
 
