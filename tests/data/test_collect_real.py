@@ -105,4 +105,6 @@ def test_killed_two_worker_collection_resumes_to_the_reference(reference: Path,
     assert len(open_dataset(out).entries) < 2  # it really was interrupted
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=400)
     assert done.returncode == 0, done.stderr
-    assert _tree(out) == _tree(reference)
+    got, want = _tree(out), _tree(reference)
+    differing = sorted(k for k in set(got) | set(want) if got.get(k) != want.get(k))
+    assert not differing, f"resumed dataset differs from the reference in {differing[:10]}"
