@@ -154,7 +154,8 @@ class WindowDataModule(pl.LightningDataModule):
     """Training and validation windows ``(images (64, 3, H, W) in [0, 1], labels (64, 3))``.
 
     Batches are ``(B, 64, 3, H, W)`` and ``(B, 64, 3)``; the training order is reshuffled each
-    epoch from ``(seed, epoch)``, validation keeps the stored order.
+    epoch from ``(seed, epoch)`` (on several devices by Lightning's ``DistributedSampler``,
+    seeded the same way), validation keeps the stored order.
     """
 
     def __init__(self, config: TrainConfig, info: DatasetInfo) -> None:
@@ -203,6 +204,11 @@ class WindowDataModule(pl.LightningDataModule):
     def train_dataloader(self) -> DataLoader[Any]:
         self.setup()
         assert self.train_set is not None
+        if self.trainer is not None and self.trainer.world_size > 1:
+            # data-parallel: Lightning swaps in a DistributedSampler seeded with the global seed
+            # and re-shuffled by epoch, which is what this loader asks for with shuffle=True
+            return DataLoader(self.train_set, batch_size=self.config.batch_size, shuffle=True,
+                              num_workers=self.config.num_workers)
         generator = torch.Generator()
         # The loader may be built after a resume: start from the epoch the trainer is at.
         epoch = self.trainer.current_epoch if self.trainer is not None else 0

@@ -143,23 +143,33 @@ class PolicyModule(pl.LightningModule):
             else:
                 self._windows_per_s = self._train_windows / max(self._train_seconds, 1e-9)
 
+    def _reduced(self, *values: float) -> list[float]:
+        """Sums over all processes (data-parallel training); the values themselves otherwise."""
+        dtype = torch.float32 if self.device.type == "mps" else torch.float64
+        totals = torch.tensor(values, dtype=dtype, device=self.device)
+        return [float(v) for v in self.trainer.strategy.reduce(totals, reduce_op="sum")]
+
     def on_validation_epoch_end(self) -> None:
         if self.trainer.sanity_checking:
             return
-        val_loss = self._val_sum / max(self._val_count, 1.0)
-        self.log("val_loss", val_loss, prog_bar=True, sync_dist=True)
+        val_sum, val_count, val_windows = self._reduced(
+            self._val_sum, self._val_count, self._val_windows)
+        val_loss = val_sum / max(val_count, 1.0)
+        self.log("val_loss", val_loss, prog_bar=True)
         if not self._fitting:  # trainer.validate() before fit: the untrained model
             self._record({"epoch": UNTRAINED_EPOCH, "train_loss": math.nan, "val_loss": val_loss,
-                          "train_windows": 0, "val_windows": self._val_windows,
+                          "train_windows": 0, "val_windows": int(val_windows),
                           "train_seconds": 0.0, "windows_per_s": math.nan})
             return
-        train_loss = self._train_sum / max(self._train_count, 1.0)
-        seconds = self._train_seconds
-        self.log("train_loss_epoch", train_loss, sync_dist=True)
+        train_sum, train_count, train_windows = self._reduced(
+            self._train_sum, self._train_count, self._train_windows)
+        train_loss = train_sum / max(train_count, 1.0)
+        self.log("train_loss_epoch", train_loss)
         self._record({
             "epoch": int(self.current_epoch), "train_loss": train_loss, "val_loss": val_loss,
-            "train_windows": self._train_windows, "val_windows": self._val_windows,
-            "train_seconds": seconds, "windows_per_s": self._windows_per_s,
+            "train_windows": int(train_windows), "val_windows": int(val_windows),
+            "train_seconds": self._train_seconds,
+            "windows_per_s": self._windows_per_s * self.trainer.world_size,
         })
 
     @property
