@@ -71,6 +71,43 @@ class Hover:
             self.env.reset(seed=self.seed)
 
 
+def physics_rates(model: object, data: object, handles: object, seconds: float) -> dict[int, tuple[float, float]]:
+    """Per physics rate: (control steps/s of controller + physics alone, |v - 1 m/s| at 1 s after a step command)."""
+    import mujoco
+
+    from causalnav.sim.controller import VelocityController
+    from causalnav.sim.drone import DroneConfig
+
+    out = {}
+    saved = model.opt.timestep  # type: ignore[attr-defined]
+    start = data.qpos.copy()  # type: ignore[attr-defined]
+    for hz in (200, 500):
+        cfg = DroneConfig(physics_rate_hz=hz)
+        model.opt.timestep = cfg.timestep  # type: ignore[attr-defined]
+        ctl = VelocityController(cfg, handles)  # type: ignore[arg-type]
+
+        def control_step(ctl: VelocityController = ctl, cfg: DroneConfig = cfg) -> None:
+            ctl.set_command(np.array([1.0, 0.0, 0.0]), 0.0, 0.0)
+            for _ in range(cfg.substeps):
+                ctl.apply(model, data)  # type: ignore[arg-type]
+                mujoco.mj_step(model, data)
+
+        mujoco.mj_resetData(model, data)
+        data.qpos[:] = start  # type: ignore[attr-defined]
+        data.qpos[3:7] = [1.0, 0.0, 0.0, 0.0]  # type: ignore[attr-defined]
+        mujoco.mj_forward(model, data)
+        ctl.reset(0.0)
+        for _ in range(20):
+            control_step()
+        err = float(np.linalg.norm(data.qvel[:3] - [1.0, 0.0, 0.0]))  # type: ignore[attr-defined]
+        out[hz] = (rate(control_step, seconds), err)
+    model.opt.timestep = saved  # type: ignore[attr-defined]
+    mujoco.mj_resetData(model, data)
+    data.qpos[:] = start  # type: ignore[attr-defined]
+    mujoco.mj_forward(model, data)
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--world", default="forest")
@@ -132,6 +169,7 @@ def main() -> None:
     r256 = alternate({"rgbd": lambda: cam256.render(data), "rgbds": lambda: cam256.render(data, segmentation=True)},
                      args.seconds, args.rounds)
     cam256.close()
+    rates = physics_rates(model, data, base._scene.drone, 0.5)  # type: ignore[attr-defined]
     physics = rate(lambda: base.step(np.array([0.0, 0.0, 0.0, base.yaw], np.float32)), 0.5)  # type: ignore[attr-defined]
     env.close()
 
@@ -149,6 +187,10 @@ def main() -> None:
         "base_env_steps_per_s_128_no_weather": physics,
         "env_rss_mb": rss_one_env,
         "env_rss_mb_after_8_new_worlds": rss_after_worlds,
+        "physics_control_steps_per_s_200hz": rates[200][0],
+        "physics_control_steps_per_s_500hz": rates[500][0],
+        "velocity_error_at_1s_200hz": rates[200][1],
+        "velocity_error_at_1s_500hz": rates[500][1],
         "geoms_merged": n_geom[0],
         "geoms_per_geom": n_geom[1],
     }
@@ -163,6 +205,8 @@ def main() -> None:
         ("256 px RGB + depth", f"{results['rgb_depth_fps_256']:.1f} fps"),
         ("256 px RGB + depth + segmentation", f"{results['rgb_depth_seg_fps_256']:.1f} fps"),
         ("base env.step 128 px, no weather wrapper", f"{physics:.1f} steps/s"),
+        *((f"controller + physics at {hz} Hz (no render)", f"{r:.0f} control steps/s, |v - 1 m/s| at 1 s = {e:.3f} m/s")
+          for hz, (r, e) in rates.items()),
         ("process RSS with one env", f"{rss_one_env:.0f} MB (target < 500)"),
         ("  after resets into 8 new worlds", f"{rss_after_worlds:.0f} MB"),
     ]
