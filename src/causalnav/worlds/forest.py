@@ -129,8 +129,8 @@ def build_forest(spec: WorldSpec) -> World:
         objects.append(plants.fern(rng, x, y, obstacles))
     for x, y in free_spots(int(area * 0.0008), 2.5):  # young firs, green to the ground
         objects.append(plants.fir(rng, x, y, obstacles, height=(3.5, 7.0), crown_base=(0.6, 1.5)))
-    for x, y in free_spots(int(area * 0.0022), 2.5):
-        objects.append(plants.rock(rng, x, y, obstacles, red=rng.random() < 0.25))
+    for x, y in free_spots(int(area * 0.005), 2.0):
+        objects.append(plants.rock(rng, x, y, obstacles, red=rng.random() < 0.3))
     for x, y in free_spots(int(area * 0.0008), 2.0):
         yaw, length = _log_pose(pts, tree_tree, x, y)
         objects.append(plants.log(rng, x, y, obstacles, yaw=yaw, max_length=length,
