@@ -119,3 +119,35 @@ def test_no_free_position_raises_config_error(world: World) -> None:
         world.occupied(np.zeros((1, 3)), margin=-1.0)
     with pytest.raises(ConfigError, match=r"shape \(N, 3\)"):
         world.occupied(np.zeros((4, 2)))
+
+
+def test_occupied_agrees_with_mujoco_contacts(world: World) -> None:
+    """A small free sphere touches something in MuJoCo exactly where `occupied` says so."""
+    spec = mujoco.MjSpec()
+    world.add_to(spec)
+    probe = spec.worldbody.add_body(name="probe")
+    probe.add_freejoint()
+    radius = 0.02
+    probe.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[radius, 0, 0], contype=1,
+                   conaffinity=1, group=4)
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(5)
+    # points near obstacles (around the primitives' centres) and anywhere in the world
+    lo, hi = world.obstacles.aabb()
+    j = rng.integers(0, len(world.obstacles), 1500)
+    near = rng.uniform(lo[j] - 0.5, hi[j] + 0.5)
+    xmin, xmax, ymin, ymax = world.bounds
+    anywhere = np.stack([rng.uniform(xmin, xmax, 500), rng.uniform(ymin, ymax, 500),
+                         rng.uniform(-0.5, 6.0, 500)], 1)
+    pts = np.concatenate([near, anywhere])
+    inner, outer = world.occupied(pts, 0.0), world.occupied(pts, 2 * radius)
+    clear = inner == outer  # not within the probe's size of a surface
+    touching = np.zeros(len(pts), dtype=bool)
+    for i in np.nonzero(clear)[0]:
+        data.qpos[:3] = pts[i]
+        data.qpos[3:7] = [1.0, 0.0, 0.0, 0.0]
+        mujoco.mj_forward(model, data)
+        touching[i] = data.ncon > 0
+    assert clear.sum() > 1800 and inner[clear].sum() > 300
+    np.testing.assert_array_equal(touching[clear], inner[clear])
