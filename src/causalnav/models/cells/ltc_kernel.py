@@ -47,7 +47,7 @@ __all__ = [
     "LTCWiring",
     "kernel_available", "ltc_recurrence", "ltc_recurrence_kernel", "ltc_recurrence_torch"]
 
-_FLAGS = ("-O3", "-std=c++17", "-shared", "-fPIC", "-pthread", "-fno-math-errno", "-fopenmp-simd")
+_FLAGS = ("-O3", "-std=c++17", "-shared", "-fPIC", "-pthread", "-fno-math-errno", "-fno-trapping-math", "-fopenmp-simd")
 _lock = threading.Lock()
 _library: ctypes.CDLL | None = None
 _load_error: str | None = None
@@ -183,10 +183,6 @@ def _pointers(tensors: list[torch.Tensor]) -> ctypes.Array[ctypes.c_void_p]:
     return (ctypes.c_void_p * len(tensors))(*[t.data_ptr() for t in tensors])
 
 
-def _addresses(tensors: list[torch.Tensor]) -> list[ctypes.c_void_p]:
-    return [ctypes.c_void_p(t.data_ptr()) for t in tensors]
-
-
 def _threads(batch: int, work: int) -> int:
     # Threads only pay off for training-sized calls; a flight step stays on one thread.
     return max(1, min(torch.get_num_threads(), batch)) if work >= 200_000 else 1
@@ -223,17 +219,22 @@ class _Recurrence(torch.autograd.Function):
                    g.src, g.dst, p.w, p.mu, p.sigma, p.erev, v0]  # fmt: skip
         dims = (ctypes.c_int64 * 7)(b, t, f, n, unfolds, g.ssrc.shape[0], g.src.shape[0])
         threads = _threads(b, b * t * unfolds * (g.src.shape[0] + n))
-        vs = u.new_empty((b, t, unfolds, n))
-        ssig = u.new_empty((b, t, g.ssrc.shape[0]))
-        sig = u.new_empty((b, t, unfolds, g.src.shape[0]))
+        k, syn = g.ssrc.shape[0], g.src.shape[0]
+        tape = [
+            u.new_empty((t, unfolds, n, b)),  # state after every unfold
+            u.new_empty((t, unfolds, n, b)),  # its denominator
+            u.new_empty((t, k, b)),  # sensory sigmoids
+            u.new_empty((t, unfolds, syn, b)),  # recurrent sigmoids
+        ]
+        h_out = u.new_empty((b, t, n))
         suffix = "f64" if work == torch.float64 else "f32"
         getattr(lib, f"ltc_forward_{suffix}")(
             dims, _pointers(ordered), ctypes.c_double(eps), ctypes.c_int64(threads),
-            *_addresses([vs, ssig, sig]),
+            _pointers(tape), ctypes.c_void_p(h_out.data_ptr()),
         )  # fmt: skip
-        ctx.save_for_backward(*ordered, vs, ssig, sig)
+        ctx.save_for_backward(*ordered, *tape)
         ctx.meta = (dims, eps, threads, suffix, device, dtype)  # type: ignore[attr-defined]
-        return vs[:, :, -1].to(device, dtype)
+        return h_out.to(device, dtype)
 
     @staticmethod
     def backward(  # type: ignore[override]
@@ -241,15 +242,16 @@ class _Recurrence(torch.autograd.Function):
     ) -> tuple[torch.Tensor | None, ...]:
         lib = _get_library()
         assert lib is not None
-        *ordered, vs, ssig, sig = ctx.saved_tensors  # type: ignore[attr-defined]
+        *ordered, vs, den, ssig, sig = ctx.saved_tensors  # type: ignore[attr-defined]
         dims, eps, threads, suffix, device, dtype = ctx.meta  # type: ignore[attr-defined]
-        g_h = g_h.to("cpu", vs.dtype)
+        g_h = g_h.to("cpu", vs.dtype).contiguous()
         u, cm_t, glv, gl, _, _, sw, smu, ssigma, serev, _, _, w, mu, sigma, erev, v0 = ordered
-        grads = [torch.zeros_like(x) for x in
+        # Every entry of every gradient is written by the kernel.
+        grads = [torch.empty_like(x) for x in
                  (u, cm_t, v0, glv, gl, sw, smu, ssigma, serev, w, mu, sigma, erev)]  # fmt: skip
         getattr(lib, f"ltc_backward_{suffix}")(
             dims, _pointers(ordered), ctypes.c_double(eps), ctypes.c_int64(threads),
-            *_addresses([vs, ssig, sig, g_h.contiguous()]), _pointers(grads),
+            _pointers([vs, den, ssig, sig]), ctypes.c_void_p(g_h.data_ptr()), _pointers(grads),
         )  # fmt: skip
         g_u, g_cmt, g_v0, *g_weights = (x.to(device, dtype) for x in grads)
         return (None, None, None, g_u, g_cmt, g_v0, *g_weights)
