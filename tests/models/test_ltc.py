@@ -193,3 +193,20 @@ def test_threaded_kernel_matches_one_thread() -> None:
     assert torch.equal(y1, y3)  # each batch element runs the same code on one thread
     for a, b in zip(g1, g3, strict=True):
         assert (a - b).abs().max() <= 1e-6
+
+
+@pytest.mark.parametrize("scale", [30.0, 1000.0])
+def test_saturated_sigmoids_match_ncps_without_nans(scale: float) -> None:
+    # Far-out inputs drive the sensory sigmoids to exactly 0 or 1 (the float32 exp clamps).
+    ref, ours = make_pair(torch.float32, "kernel")
+    torch.manual_seed(8)
+    x = (scale * torch.randn(3, 6, F)).requires_grad_()
+    h0, dt = torch.zeros(3, 47), torch.ones(3, 6)
+    y_ref, _ = run_ncps(ref, x, h0, dt)
+    y, _ = ours.forward_sequence(x, h0, dt)
+    assert torch.isfinite(y).all()
+    assert (y - y_ref).abs().max() <= 1e-5
+    g_ref = torch.autograd.grad(y_ref.mean(), [ref._params["sensory_mu"], x])
+    g = torch.autograd.grad(y.mean(), [ours.sensory_mu, x])
+    for a, b in zip(g_ref, g, strict=True):
+        assert torch.isfinite(b).all() and (a - b).abs().max() <= 1e-5
