@@ -48,12 +48,14 @@ def test_different_seeds_give_different_worlds_and_frames(env: CausalNavEnv) -> 
     obs1, info1 = env.reset(seed=11)
     world1 = env.world
     obs2, info2 = env.reset(seed=12)
+    world2 = env.world
     assert info1["world_seed"] != info2["world_seed"]
     assert not np.array_equal(world1.obstacles.pos[:10], env.world.obstacles.pos[:10])
     assert not np.array_equal(obs1["image"], obs2["image"])
     # a fixed world seed keeps the world (from the cache) but moves the start
     _, info3 = env.reset(seed=13, options={"world_seed": info2["world_seed"]})
     assert info3["world_seed"] == info2["world_seed"]
+    assert env.world is world2  # not rebuilt
     assert not np.allclose(info3["position"], info2["position"])
 
 

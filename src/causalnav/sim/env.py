@@ -13,12 +13,7 @@ cached, so resets into the same world are cheap.
 
 from __future__ import annotations
 
-import ctypes
-import ctypes.util
-import gc
 import math
-import sys
-from collections import OrderedDict
 from typing import Any
 
 import gymnasium as gym
@@ -31,7 +26,7 @@ from causalnav.sim.controller import VelocityController
 from causalnav.sim.drone import DroneConfig, quaternion_yaw, yaw_quaternion
 from causalnav.sim.lidar import Lidar, LidarConfig
 from causalnav.sim.markers import MarkerConfig, Markers
-from causalnav.sim.scene import Scene, compile_scene
+from causalnav.sim.scene import Scene, SceneCache
 from causalnav.sim.tasks import Task, make_task
 
 #: Sub-streams of the episode seed: `default_rng([episode_seed, stream])`.
@@ -39,20 +34,6 @@ WORLD_STREAM, START_STREAM, TASK_STREAM = 0, 1, 2
 #: Compiled worlds kept per env (each holds its textures and meshes).
 WORLD_CACHE_SIZE = 2
 SIM_STATE_KEYS = ("qpos", "qvel", "mocap_pos")
-
-
-def _release_memory() -> None:
-    """Collect garbage and hand freed heap pages back to the OS (glibc), after dropping a world.
-
-    Worlds are tens of MB of small arrays; without the trim a long run of resets into new worlds
-    keeps the freed pages and the env's resident memory creeps up.
-    """
-    gc.collect()
-    if sys.platform.startswith("linux"):
-        libc_name = ctypes.util.find_library("c")
-        libc = ctypes.CDLL(libc_name) if libc_name else None
-        if libc is not None and hasattr(libc, "malloc_trim"):
-            libc.malloc_trim(0)
 
 
 def derive_world_seed(episode_seed: int) -> int:
@@ -125,7 +106,8 @@ class CausalNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             "depth": gym.spaces.Box(0.0, np.inf, (n, n), np.float32),
             "state": gym.spaces.Box(-np.inf, np.inf, (13,), np.float32),
         })
-        self._cache: OrderedDict[int, tuple[Any, Scene]] = OrderedDict()
+        self._cache = SceneCache(world, self.world_kwargs, self.drone_config, self.marker_config, self.image_size,
+                                 merged=self.merged, size=WORLD_CACHE_SIZE)
         self._scene: Scene | None = None
         self._camera: CameraRenderer | None = None
         self._lidar: Lidar | None = None
@@ -154,20 +136,9 @@ class CausalNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         return self
 
     def _load_world(self, world_seed: int) -> None:
-        from causalnav.worlds import WorldSpec, build_world
-
         if world_seed == self.world_seed and self.data is not None:
             return
-        if world_seed in self._cache:
-            self._cache.move_to_end(world_seed)
-            world, scene = self._cache[world_seed]
-        else:
-            world = build_world(WorldSpec(kind=self.world_kind, seed=world_seed, **self.world_kwargs))
-            scene = compile_scene(world, self.drone_config, self.marker_config, self.image_size, merged=self.merged)
-            self._cache[world_seed] = (world, scene)
-            while len(self._cache) > WORLD_CACHE_SIZE:
-                self._cache.popitem(last=False)
-                _release_memory()
+        world, scene = self._cache.get(world_seed)
         self._close_sensors()
         self.world, self._scene, self.world_seed = world, scene, world_seed
         self.model = scene.model

@@ -8,8 +8,13 @@ compiles it. The camera's near/far planes are the world's (`World.add_to` sets t
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
+import gc
+import sys
+from collections import OrderedDict
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import mujoco
 
@@ -50,3 +55,52 @@ def compile_scene(world: SceneWorld, drone: DroneConfig, markers: MarkerConfig, 
     spec.visual.quality.shadowsize = 0
     model = spec.compile()
     return Scene(model=model, drone=DroneHandles.from_model(model))
+
+
+def release_memory() -> None:
+    """Collect garbage and hand freed heap pages back to the OS (glibc), after dropping a world.
+
+    Worlds are tens of MB of small arrays; without the trim a long run of resets into new worlds
+    keeps the freed pages and the process's resident memory creeps up.
+    """
+    gc.collect()
+    if sys.platform.startswith("linux"):
+        libc_name = ctypes.util.find_library("c")
+        libc = ctypes.CDLL(libc_name) if libc_name else None
+        if libc is not None and hasattr(libc, "malloc_trim"):
+            libc.malloc_trim(0)
+
+
+class SceneCache:
+    """The last `size` compiled (World, Scene) pairs by world seed, built on demand.
+
+    Args:
+        kind: world kind; world_kwargs: extra `WorldSpec` fields; the rest as for `compile_scene`.
+    """
+
+    def __init__(self, kind: str, world_kwargs: dict[str, Any], drone: DroneConfig, markers: MarkerConfig,
+                 max_image_size: int, merged: bool = True, size: int = 2) -> None:
+        self.kind, self.world_kwargs = kind, dict(world_kwargs)
+        self.drone, self.markers = drone, markers
+        self.max_image_size, self.merged, self.size = max_image_size, merged, size
+        self._entries: OrderedDict[int, tuple[Any, Scene]] = OrderedDict()
+
+    def get(self, world_seed: int) -> tuple[Any, Scene]:
+        """(World, Scene) of `world_seed`, from the cache or freshly built (evicting the oldest)."""
+        from causalnav.worlds import WorldSpec, build_world
+
+        if world_seed in self._entries:
+            self._entries.move_to_end(world_seed)
+            return self._entries[world_seed]
+        world = build_world(WorldSpec(kind=self.kind, seed=world_seed, **self.world_kwargs))
+        scene = compile_scene(world, self.drone, self.markers, self.max_image_size, merged=self.merged)
+        self._entries[world_seed] = (world, scene)
+        while len(self._entries) > self.size:
+            self._entries.popitem(last=False)
+            release_memory()
+        return world, scene
+
+    def clear(self) -> None:
+        """Drop every cached world."""
+        self._entries.clear()
+        release_memory()
