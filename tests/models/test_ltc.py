@@ -210,3 +210,16 @@ def test_saturated_sigmoids_match_ncps_without_nans(scale: float) -> None:
     g = torch.autograd.grad(y.mean(), [ours.sensory_mu, x])
     for a, b in zip(g_ref, g, strict=True):
         assert torch.isfinite(b).all() and (a - b).abs().max() <= 1e-5
+
+
+def test_ode_rhs_is_the_field_the_fused_solver_integrates() -> None:
+    torch.manual_seed(9)
+    cell = LTCCell(paper_wiring(), F, ode_unfolds=1).double()
+    x = torch.randn(2, F, dtype=torch.float64)
+    v = 0.3 * torch.randn(2, 47, dtype=torch.float64)
+    rhs = cell.ode_rhs(x, v)
+    for step in (1e-3, 1e-5):
+        _, v1 = cell(x, v, torch.full((2,), step, dtype=torch.float64))
+        # semi-implicit Euler: (v1 - v) / step = rhs + O(step)
+        assert ((v1 - v) / step - rhs).abs().max() < 50 * step
+    assert rhs.abs().max() > 0.1

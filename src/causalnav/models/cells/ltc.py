@@ -188,6 +188,23 @@ class LTCCell(Cell):
             erev=at(self.erev, r_idx),
         )
 
+    def ode_rhs(self, x: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+        """The LTC's vector field ``dv/dt (B, N)`` (per control step) at inputs ``x (B, F)``.
+
+        ``cm dv/dt = gleak (vleak - v) + sum_syn w sigmoid(v_pre) (erev - v)`` over recurrent
+        and sensory synapses: the ODE the fused solver integrates, differentiable in ``x`` and
+        ``v`` (for the dynamic-causal-model coefficients of the paper's Proposition 1).
+        """
+        p = self.synapse_weights()
+        u = x * self.input_w + self.input_b
+        act_s = p.sw * torch.sigmoid(p.ssigma * (u[:, self.sen_src] - p.smu))
+        act = p.w * torch.sigmoid(p.sigma * (v[:, self.syn_src] - p.mu))
+        num = (p.glv + v.new_zeros(v.shape)).index_add(1, self.sen_dst, act_s * p.serev)
+        num = num.index_add(1, self.syn_dst, act * p.erev)
+        den = (p.gl + v.new_zeros(v.shape)).index_add(1, self.sen_dst, act_s)
+        den = den.index_add(1, self.syn_dst, act)
+        return (num - den * v) / self._positive(self.cm)
+
     def forward_sequence(
         self, x: torch.Tensor, h: torch.Tensor, dt: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor]:
