@@ -211,3 +211,16 @@ def test_render_mode_rgb_array_returns_the_clear_camera_image() -> None:
     e.close()
     with pytest.raises(ConfigError, match="render_mode"):
         CausalNavEnv(world="forest", render_mode="human")
+
+
+def test_per_geom_build_has_the_same_world_and_sensors(env: CausalNavEnv) -> None:
+    _, info = env.reset(seed=17)
+    merged_points = env.lidar_scan()
+    merged_ngeom = env.model.ngeom
+    e = CausalNavEnv(world="forest", merged=False, **SMALL)  # type: ignore[arg-type]
+    _, info2 = e.reset(seed=17)
+    assert e.model.ngeom > merged_ngeom + 100  # one visual geom per object
+    assert np.allclose(info["position"], info2["position"])
+    assert np.array_equal(e.lidar_scan(), merged_points)  # same hidden primitives
+    assert (e.render_frame().depth > 0).all()
+    e.close()
