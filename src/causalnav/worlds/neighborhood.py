@@ -48,13 +48,26 @@ def _stream(spec: WorldSpec, name: int) -> np.random.Generator:
     return np.random.default_rng([spec.seed, 2002, name])
 
 
+def _segments(lo: float, hi: float, holes: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """``[lo, hi]`` minus the intervals ``centre +- half`` in ``holes``, as ``(a, b)`` pieces."""
+    pieces, start = [], lo
+    for c, w in sorted(holes):
+        if c - w > start:
+            pieces.append((start, min(c - w, hi)))
+        start = max(start, c + w)
+    if start < hi:
+        pieces.append((start, hi))
+    return pieces
+
+
 def _street_objects(rng: np.random.Generator, axis: int, offset: float, lo: float, hi: float,
-                    obstacles: ObstacleList, density: float, skip: list[tuple[float, float]]
-                    ) -> list[SceneObject]:
+                    obstacles: ObstacleList, density: float, skip: list[tuple[float, float]],
+                    yields: bool = False) -> list[SceneObject]:
     """Road surface, sidewalks, verge furniture and parked cars of one street.
 
     ``axis`` 0: the street runs along x at ``y = offset``; 1: along y at ``x = offset``.
-    ``skip`` lists ``(centre, half_width)`` intervals along the street (crossings) kept free.
+    ``skip`` lists ``(centre, half_width)`` intervals along the street (crossings) kept free;
+    a street that ``yields`` has no asphalt of its own inside the crossings.
     """
 
     def xy(along: float, across: float) -> tuple[float, float]:
@@ -66,10 +79,17 @@ def _street_objects(rng: np.random.Generator, axis: int, offset: float, lo: floa
                                    uv=(float(rng.random()), float(rng.random())))
 
     yaw_along = 0.0 if axis == 0 else np.pi / 2
-    objs = [rect(lo, hi, -ROAD_HALF, ROAD_HALF, 0.02, "asphalt")]
+    # where the crossing streets' carriageways are: sidewalks stop at their curbs, and a
+    # street that yields leaves the intersection's asphalt to the other (no overlapping slabs)
+    carriageways = [(c, ROAD_HALF) for c, _ in skip]
+    road_holes = carriageways if yields else []
+    objs = [rect(a0, a1, -ROAD_HALF, ROAD_HALF, 0.02, "asphalt")
+            for a0, a1 in _segments(lo, hi, road_holes)]
     for side in (-1, 1):
         c0 = side * (ROAD_HALF + VERGE)
-        objs.append(rect(lo, hi, c0, c0 + side * WALK, 0.08, "concrete"))
+        walk_z = 0.075 if yields else 0.08  # where sidewalks cross, the other street's is on top
+        objs += [rect(a0, a1, c0, c0 + side * WALK, walk_z, "concrete")
+                 for a0, a1 in _segments(lo, hi, carriageways)]
     # dashed centre line
     for a in np.arange(lo + 1.0, hi - 3.0, 6.0):
         if not any(abs(a - c) < w for c, w in skip):
@@ -231,7 +251,8 @@ def build_neighborhood(spec: WorldSpec) -> World:
     for y in street_y:
         objects += _street_objects(rng, 0, float(y), -half, half, obstacles, spec.density, skip_x)
     skip_y = [(float(y), cross_half) for y in street_y]
-    objects += _street_objects(rng, 1, cross_x, -half, half, obstacles, spec.density, skip_y)
+    objects += _street_objects(rng, 1, cross_x, -half, half, obstacles, spec.density, skip_y,
+                               yields=True)
 
     rng = _stream(spec, 2)
     for y in street_y:
