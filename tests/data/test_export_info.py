@@ -82,3 +82,31 @@ def test_cli_info_and_errors(dataset: Path, tmp_path: Path) -> None:
     res = runner.invoke(app, ["data", "export", str(dataset), "--episode", "1",
                               "--out", str(tmp_path / "e.gif"), "--scale", "2"])
     assert res.exit_code == 0 and (tmp_path / "e.gif").is_file()
+
+
+def test_projection_matches_the_simulator_camera() -> None:
+    import gymnasium as gym
+    import mujoco
+
+    import causalnav.sim.registry  # noqa: F401  (registers the env ids)
+
+    env = gym.make("causalnav/Forest-v0", image_size=32)
+    try:
+        _, info = env.reset(seed=4)
+        for _ in range(5):
+            _, _, _, _, info = env.step(np.array([1.0, 0.5, 0.2, 0.7], np.float32))
+        u = env.unwrapped
+        mujoco.mj_forward(u.model, u.data)  # camera pose of the state reported in info
+        cam = u.camera.camera.fixedcamid
+        camera = {"fovy_deg": float(u.model.cam_fovy[cam]),
+                  "pos": [float(v) for v in u.model.cam_pos[cam]],
+                  "quat": [float(v) for v in u.model.cam_quat[cam]]}
+        pts = np.asarray(info["position"]) + np.random.default_rng(0).normal(size=(40, 3)) * 6
+        want = u.camera.project(u.data, pts)
+        got = project_points(pts, np.asarray(info["position"]), np.asarray(info["quaternion"]),
+                             camera, 32)
+    finally:
+        env.close()
+    assert np.isnan(want).any() and (~np.isnan(want)).any()
+    np.testing.assert_array_equal(np.isnan(got), np.isnan(want))
+    np.testing.assert_allclose(got[~np.isnan(want)], want[~np.isnan(want)], atol=1e-6)

@@ -283,6 +283,11 @@ class DatasetWriter:
                     f"{err}; moved to {dest}, the slot will be collected again",
                     CorruptEpisodeWarning, stacklevel=3,
                 )
+        for slot in sorted(set(self.manifest.episodes) - set(found)):
+            warnings.warn(
+                f"{episodes_dir / slot_name(slot)} is listed in the manifest but missing or "
+                "corrupt; the slot will be collected again", CorruptEpisodeWarning, stacklevel=3,
+            )
         changed = found != self.manifest.episodes
         self.manifest.episodes = found
         if found and self.manifest.image_size is None:

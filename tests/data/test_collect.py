@@ -1,0 +1,97 @@
+"""Collection bookkeeping with the synthetic stand-in pilot (fast): slots, attempts, workers,
+resume, config checks and errors. The real expert is exercised in test_collect_real.py."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from causalnav.cli.main import app
+from causalnav.data.collect import CollectConfig, collect
+from causalnav.data.manifest import episode_seed
+from causalnav.data.reader import open_dataset
+from causalnav.errors import ConfigError
+
+PILOT = "causalnav.data.synthetic:fly_synthetic_episode"
+
+
+def _config(out: Path, **kw: object) -> CollectConfig:
+    base: dict[str, object] = {"episodes": 5, "image_size": 16, "seed": 0, "out": out,
+                               "pilot": PILOT, "progress": False}
+    base.update(kw)
+    return CollectConfig(**base)  # type: ignore[arg-type]
+
+
+def _files(root: Path) -> dict[str, bytes]:
+    return {p.relative_to(root).as_posix(): p.read_bytes()
+            for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def test_first_kept_attempt_fills_each_slot(tmp_path: Path) -> None:
+    ds = open_dataset(collect(_config(tmp_path / "a")))
+    assert [e.slot for e in ds.entries] == [0, 1, 2, 3, 4]
+    for e in ds.entries:
+        # the synthetic pilot fails exactly the seeds divisible by 4
+        seeds = [episode_seed(0, e.slot, j) for j in range(e.attempt + 1)]
+        assert all(s % 4 == 0 for s in seeds[:-1]) and seeds[-1] % 4 != 0
+        assert e.seed == seeds[-1] and ds.attrs(e.slot)["episode_seed"] == e.seed
+
+
+def test_workers_do_not_change_the_dataset(tmp_path: Path) -> None:
+    one = collect(_config(tmp_path / "one", workers=1))
+    two = collect(_config(tmp_path / "two", workers=2))
+    assert _files(one) == _files(two)
+
+
+def test_resume_fills_only_missing_slots(tmp_path: Path) -> None:
+    import shutil
+
+    full = collect(_config(tmp_path / "full"))
+    part = collect(_config(tmp_path / "part"))
+    shutil.rmtree(part / "episodes" / "000003")  # as if slot 3 was never finished ...
+    (part / ".partial" / "000004-99-dead").mkdir(parents=True)  # ... and slot 4 was killed
+    with pytest.warns(UserWarning, match="000003"):
+        collect(_config(part))
+    assert _files(part) == _files(full)
+
+
+def test_a_world_that_cannot_host_the_episodes_fails_clearly(tmp_path: Path) -> None:
+    # find a slot whose first attempt fails, then allow only one attempt
+    slot = next(k for k in range(50) if episode_seed(0, k, 0) % 4 == 0)
+    with pytest.raises(ConfigError, match=rf"task 'static' in world 'forest'.*slot {slot} got "
+                                          r"no kept episode in 1 attempts \(collision x1\)"):
+        collect(_config(tmp_path / "x", episodes=slot + 1, max_attempts=1))
+
+
+def test_bad_configs_name_the_value(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="unknown world 'moon'"):
+        _config(tmp_path, world="moon")
+    with pytest.raises(ConfigError, match="unknown weather 'sandstorm'"):
+        _config(tmp_path, weather="sandstorm")
+    with pytest.raises(ConfigError, match="workers=0"):
+        _config(tmp_path, workers=0)
+    with pytest.raises(ConfigError, match="episodes=0"):
+        _config(tmp_path, episodes=0)
+    assert _config(tmp_path, weather="heavy-rain").weather == "HeavyRain-v0"
+    with pytest.raises(ConfigError, match="unknown task 'swim'"):
+        collect(CollectConfig(task="swim", out=tmp_path / "t", progress=False))
+
+
+def test_ray_address_without_ray_is_a_clear_error(tmp_path: Path,
+                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    import sys
+
+    monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` raises ImportError
+    with pytest.raises(ConfigError, match="needs Ray, which is not installed: `pip install ray`"):
+        collect(_config(tmp_path / "r", ray_address="ray://nowhere:10001"))
+
+
+def test_cli_refuses_another_config_in_an_existing_folder(tmp_path: Path) -> None:
+    out = collect(_config(tmp_path / "d"))
+    res = CliRunner().invoke(app, ["collect", "--episodes", "5", "--image-size", "32",
+                                   "--out", str(out), "--no-progress"])
+    assert res.exit_code != 0
+    assert isinstance(res.exception, ConfigError)
+    assert "different config" in str(res.exception) and "config.image_size" in str(res.exception)
