@@ -182,3 +182,13 @@ def test_dataset_pickles_without_open_arrays(tmp_path: Path) -> None:
     clone = pickle.loads(pickle.dumps(ds))
     np.testing.assert_array_equal(clone.read(0, "image", 0, 2), ds.read(0, "image", 0, 2))
     assert os.fspath(clone.root) == os.fspath(ds.root)
+
+
+def test_verify_levels(tmp_path: Path) -> None:
+    root = write_synthetic_dataset(tmp_path / "ds", episodes=2, length=40, image_size=16)
+    _chunk_files(root, "000001", "image")[0].unlink()
+    assert len(open_dataset(root, verify="none").entries) == 2  # trusts the manifest
+    with pytest.warns(CorruptEpisodeWarning):
+        assert len(open_dataset(root, verify="quick").entries) == 1
+    with pytest.raises(ConfigError, match="verify='fast'"):
+        open_dataset(root, verify="fast")  # type: ignore[arg-type]

@@ -8,6 +8,7 @@ between the rename and the manifest update) are ignored until a writer adopts th
 
 from __future__ import annotations
 
+import json
 import os
 import warnings
 from pathlib import Path
@@ -173,8 +174,6 @@ def open_dataset(path: str | os.PathLike[str], verify: Verify = "quick") -> Data
         entry = manifest.episodes[slot]
         try:
             if verify == "none":
-                import json
-
                 doc = json.loads((root / EPISODES_GROUP / entry.name / "zarr.json").read_text())
                 attrs[slot] = doc["attributes"]
             else:
