@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from collections.abc import Callable
 
 import mujoco
@@ -43,3 +46,29 @@ def test_world_covers_at_least_120_m(world: World) -> None:
     # obstacles spread over the whole area, not a corner of it
     assert lo[:, 0].min() < xmin + 10 and hi[:, 0].max() > xmax - 10
     assert lo[:, 1].min() < ymin + 10 and hi[:, 1].max() > ymax - 10
+
+
+_DIGEST = """
+import hashlib, causalnav, mujoco, numpy as np
+from causalnav.worlds import WorldSpec, build_world
+h = hashlib.sha256()
+for kind in ("forest", "neighborhood"):
+    spec = mujoco.MjSpec()
+    build_world(WorldSpec(kind, 9, size=120.0, texture_size=64)).add_to(spec)
+    model = spec.compile()
+    for name in ARRAYS:
+        h.update(np.ascontiguousarray(getattr(model, name)).tobytes())
+print(h.hexdigest())
+"""
+
+
+def test_same_world_in_fresh_processes_with_other_hash_seeds() -> None:
+    code = f"ARRAYS = {ARRAYS!r}\n{_DIGEST}"
+    digests = set()
+    for hash_seed in ("1", "2"):
+        env = {**os.environ, "PYTHONHASHSEED": hash_seed}
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                             env=env, check=False, timeout=120)
+        assert out.returncode == 0, out.stderr
+        digests.add(out.stdout.strip())
+    assert len(digests) == 1
