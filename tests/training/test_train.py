@@ -76,7 +76,8 @@ def test_run_folder_layout_and_training_beats_the_untrained_model(straight_run: 
 def test_same_seed_gives_the_same_curves(
     straight_run: Path, small_config: Callable[..., TrainConfig], tmp_path: Path
 ) -> None:
-    again = train(small_config(out=str(tmp_path / "again")))
+    # loading in a worker process instead of the main one changes nothing either
+    again = train(small_config(out=str(tmp_path / "again"), num_workers=1))
     assert_same_training_state(straight_run, again)
     other = train(small_config(out=str(tmp_path / "other"), seed=1, epochs=1))
     assert metrics(other)[1]["val_loss"] != metrics(straight_run)[1]["val_loss"]
