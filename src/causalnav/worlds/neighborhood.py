@@ -187,6 +187,12 @@ def _lots(rng: np.random.Generator, offset: float, side: int, lo: float, hi: flo
             for sx in rng.uniform(-hw, hw, int(rng.integers(2, 5))):
                 objs.append(plants.shrub(rng, hx + sx, hy - side * (hd + 1.3), obstacles,
                                          material="red_leaves" if rng.random() < 0.25 else "leaves"))
+        # flower beds in some front yards
+        for _ in range(int(rng.integers(0, 3))):
+            fx = hx + rng.uniform(-hw, hw)
+            fy = front + side * rng.uniform(2.0, max(2.1, setback - 2.5))
+            if abs(fx - dx) > 3.5:
+                objs.append(plants.flower_bed(rng, fx, fy, obstacles, red=rng.random() < 0.5))
         # a garden shed in some backyards
         yard = depth - setback - 2 * hd
         shed_at = (np.inf, np.inf)

@@ -186,3 +186,18 @@ def stump(rng: Rng, x: float, y: float, obstacles: ObstacleList) -> SceneObject:
     part = geo.frustum([x, y, 0.0], r * 1.1, r, h, 9, uv_offset=_uv(rng), caps=True)
     obstacles.add(CYLINDER, [x, y, h / 2.0], [r * 1.1, h / 2.0], "stump")
     return SceneObject("stump", (("redwood_bark", part),))
+
+
+def flower_bed(rng: Rng, x: float, y: float, obstacles: ObstacleList, red: bool = True) -> SceneObject:
+    """A mulched bed, 1-2 m across, with 5-10 low flower clumps (red ones are distractors)."""
+    radius = rng.uniform(1.0, 2.0)
+    parts = [("bark", geo.ground_patch([x, y], radius, rng, sides=9, jitter=0.2, height=0.03))]
+    material = "red_leaves" if red else "leaves"
+    for _ in range(int(rng.integers(5, 11))):
+        a, d = rng.uniform(0, 2 * np.pi), radius * np.sqrt(rng.uniform(0.0, 0.6))
+        r = rng.uniform(0.15, 0.3)
+        c = [x + d * np.cos(a), y + d * np.sin(a), r * 0.8]
+        parts.append((material, geo.blob(c, [r, r, r * 0.9], rng, lon=5, lat=3, jitter=0.25,
+                                         uv_offset=_uv(rng))))
+    obstacles.add(ELLIPSOID, [x, y, 0.25], [radius * 0.8, radius * 0.8, 0.3], "bush")
+    return SceneObject("flower_bed", tuple(parts))
