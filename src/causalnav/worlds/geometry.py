@@ -144,6 +144,28 @@ def disc(
     return MeshPart(verts, faces, uv)
 
 
+@lru_cache(maxsize=32)
+def _sphere_template(lon: int, lat: int) -> tuple[np.ndarray, np.ndarray]:
+    """Unit UV-sphere vertices ``(2 + (lat - 1) lon, 3)`` (poles first/last) and its triangles."""
+    theta = np.linspace(0.0, np.pi, lat + 1)[1:-1]
+    phi = np.linspace(0.0, 2 * np.pi, lon, endpoint=False)
+    th, ph = np.meshgrid(theta, phi, indexing="ij")
+    unit = np.stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)], -1).reshape(-1, 3)
+    unit = np.concatenate([[[0.0, 0.0, 1.0]], unit, [[0.0, 0.0, -1.0]]], axis=0)
+    rows = lat - 1
+    top, bottom = 0, unit.shape[0] - 1
+    idx = 1 + np.arange(rows * lon).reshape(rows, lon)
+    faces = []
+    for j in range(lon):
+        j2 = (j + 1) % lon
+        faces.append([top, idx[0, j], idx[0, j2]])
+        faces.append([bottom, idx[-1, j2], idx[-1, j]])
+        for i in range(rows - 1):
+            a, b, c, d = idx[i, j], idx[i, j2], idx[i + 1, j2], idx[i + 1, j]
+            faces += [[a, d, c], [a, c, b]]
+    return unit, np.asarray(faces, np.int32)
+
+
 def blob(
     pos: Sequence[float],
     radii: Sequence[float],
@@ -161,27 +183,12 @@ def blob(
     Jitter only shrinks or slightly grows the surface (factor in ``[1 - jitter, 1 + jitter/3]``)
     so the hidden ellipsoid of the same radii stays a close, mostly enclosing fit.
     """
-    theta = np.linspace(0.0, np.pi, lat + 1)[1:-1]
-    phi = np.linspace(0.0, 2 * np.pi, lon, endpoint=False)
-    th, ph = np.meshgrid(theta, phi, indexing="ij")
-    unit = np.stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)], -1).reshape(-1, 3)
-    unit = np.concatenate([[[0.0, 0.0, 1.0]], unit, [[0.0, 0.0, -1.0]]], axis=0)
+    unit, faces = _sphere_template(lon, lat)
     scale = rng.uniform(1.0 - jitter, 1.0 + jitter / 3.0, size=(unit.shape[0], 1))
     verts = unit * scale * np.asarray(radii, dtype=np.float64)
-    rows = lat - 1
-    faces = []
-    top, bottom = 0, unit.shape[0] - 1
-    idx = 1 + np.arange(rows * lon).reshape(rows, lon)
-    for j in range(lon):
-        j2 = (j + 1) % lon
-        faces.append([top, idx[0, j], idx[0, j2]])
-        faces.append([bottom, idx[-1, j2], idx[-1, j]])
-        for i in range(rows - 1):
-            a, b, c, d = idx[i, j], idx[i, j2], idx[i + 1, j2], idx[i + 1, j]
-            faces += [[a, d, c], [a, c, b]]
     uv = np.stack([verts[:, 0] + verts[:, 1] * 0.7, verts[:, 2]], 1) * uv_scale
     return MeshPart(
-        _place(verts, rot, pos), np.asarray(faces, np.int32), uv + np.asarray(uv_offset)
+        _place(verts, rot, pos), faces, uv + np.asarray(uv_offset)
     )
 
 
@@ -278,22 +285,20 @@ def fan(
     uv_offset: tuple[float, float] = (0.0, 0.0),
 ) -> MeshPart:
     """A fern: ``fronds`` arching leaves (double-sided triangles) radiating from ``pos``."""
-    verts, faces = [], []
     base = np.asarray(pos, dtype=np.float64)
-    lift = np.array([0.0, 0.0, 0.05])
-    for k in range(fronds):
-        a = 2 * np.pi * k / fronds + rng.uniform(-0.3, 0.3)
-        r = radius * rng.uniform(0.7, 1.0)
-        d = np.array([np.cos(a), np.sin(a), 0.0])
-        side = np.array([-d[1], d[0], 0.0]) * 0.18 * r
-        mid = base + d * 0.55 * r + [0.0, 0.0, height]
-        tip = base + d * r + [0.0, 0.0, height * 0.35]
-        o = len(verts)
-        verts += [base + lift, mid + side, mid - side, tip]
-        faces += [[o, o + 1, o + 2], [o, o + 2, o + 1], [o + 1, o + 3, o + 2], [o + 1, o + 2, o + 3]]
-    verts_a = np.asarray(verts)
-    uv = (verts_a[:, :2] - base[:2]) * 0.8 + np.asarray(uv_offset)
-    return MeshPart(verts_a, np.asarray(faces, np.int32), uv)
+    a = 2 * np.pi * np.arange(fronds) / fronds + rng.uniform(-0.3, 0.3, fronds)
+    r = radius * rng.uniform(0.7, 1.0, fronds)[:, None]
+    d = np.stack([np.cos(a), np.sin(a), np.zeros(fronds)], 1)
+    side = np.stack([-d[:, 1], d[:, 0], np.zeros(fronds)], 1) * 0.18 * r
+    mid = base + d * 0.55 * r + [0.0, 0.0, height]
+    tip = base + d * r + [0.0, 0.0, height * 0.35]
+    stem = np.broadcast_to(base + np.array([0.0, 0.0, 0.05]), (fronds, 3))
+    verts = np.stack([stem, mid + side, mid - side, tip], 1).reshape(-1, 3)
+    o = 4 * np.arange(fronds)[:, None]
+    quad_faces = np.array([[0, 1, 2], [0, 2, 1], [1, 3, 2], [1, 2, 3]])
+    faces = (o[:, None, :] + quad_faces[None]).reshape(-1, 3).astype(np.int32)
+    uv = (verts[:, :2] - base[:2]) * 0.8 + np.asarray(uv_offset)
+    return MeshPart(verts, faces, uv)
 
 
 def quad(
