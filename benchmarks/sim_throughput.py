@@ -159,7 +159,14 @@ def main() -> None:
     def lidar_only() -> None:
         base.lidar_scan()  # type: ignore[attr-defined]
 
-    fig = alternate({"env": step, "bare": bare_render, "per_geom": step_per_geom}, 3 * args.seconds, args.rounds)
+    turn = [0.0]
+
+    def base_step() -> None:  # the unwrapped env: physics + RGB/depth, no weather
+        turn[0] += 0.05
+        base.step(np.array([0.0, 0.0, 0.0, turn[0]], np.float32))
+
+    fig = alternate({"env": step, "bare": bare_render, "per_geom": step_per_geom, "base": base_step},
+                    4 * args.seconds, args.rounds)
     lid = alternate({"sweep": lidar_sweep, "lidar": lidar_only}, 2 * args.seconds, args.rounds)
     per_geom.close()
     bare.close()
@@ -170,7 +177,7 @@ def main() -> None:
                      args.seconds, args.rounds)
     cam256.close()
     rates = physics_rates(model, data, base._scene.drone, 0.5)  # type: ignore[attr-defined]
-    physics = rate(lambda: base.step(np.array([0.0, 0.0, 0.0, base.yaw], np.float32)), 0.5)  # type: ignore[attr-defined]
+    physics = fig["base"]
     env.close()
 
     results = {
