@@ -71,7 +71,9 @@ def test_bad_texture_size_and_dict_keys_are_rejected() -> None:
         WorldSpec.from_dict({"kind": "forest"})
 
 
-def test_density_scales_the_number_of_obstacles() -> None:
-    sparse = build_world(WorldSpec("forest", seed=2, size=120.0, density=0.5, texture_size=64))
-    dense = build_world(WorldSpec("forest", seed=2, size=120.0, density=1.5, texture_size=64))
-    assert len(dense.obstacles) > 2 * len(sparse.obstacles)
+@pytest.mark.parametrize(("kind", "ratio"), [("forest", 2.0), ("neighborhood", 1.15)])
+def test_density_scales_the_number_of_obstacles(kind: str, ratio: float) -> None:
+    sparse = build_world(WorldSpec(kind, seed=2, size=120.0, density=0.5, texture_size=64))
+    dense = build_world(WorldSpec(kind, seed=2, size=120.0, density=1.5, texture_size=64))
+    assert len(dense.obstacles) > ratio * len(sparse.obstacles)
+    assert dense.n_triangles > sparse.n_triangles

@@ -142,7 +142,7 @@ def _lots(rng: np.random.Generator, offset: float, side: int, lo: float, hi: flo
     back = front + side * depth
     x = lo + rng.uniform(0, 4)
     while x < hi - 12:
-        lot_w = rng.uniform(15.0, 22.0) / np.sqrt(density)
+        lot_w = max(13.0, rng.uniform(15.0, 22.0) / np.sqrt(density))
         x0, x1 = x, min(x + lot_w, hi)
         x = x1
         if any(abs(c - x0) < w + 1 or abs(c - x1) < w + 1 or x0 < c < x1 for c, w in skip):
