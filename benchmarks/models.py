@@ -38,23 +38,33 @@ def timed(fn: Callable[[], object], repeats: int, warmup: int = 2, budget_s: flo
 
 
 def timed_many(
-    fns: dict[str, Callable[[], object]], repeats: int, warmup: int = 2, budget_s: float = 60.0
+    fns: dict[str, Callable[[], object]],
+    repeats: int,
+    warmup: int = 2,
+    budget_s: float = 60.0,
+    cpu: dict[str, float] | None = None,
 ) -> dict[str, float]:
-    """Median seconds of each function, measured round-robin so that load from other processes
-    on a shared machine hits every contender alike."""
+    """Median wall seconds of each function, measured round-robin so that load from other
+    processes on a shared machine hits every contender alike. If ``cpu`` is given it receives
+    the median process CPU seconds too (steadier than wall time on a loaded machine when
+    running on one thread)."""
     for fn in fns.values():
         for _ in range(warmup):
             fn()
-    samples: dict[str, list[float]] = {name: [] for name in fns}
+    wall: dict[str, list[float]] = {name: [] for name in fns}
+    proc: dict[str, list[float]] = {name: [] for name in fns}
     start = time.perf_counter()
     for r in range(repeats):
         if r >= 3 and time.perf_counter() - start > budget_s:
             break
         for name, fn in fns.items():
-            t0 = time.perf_counter()
+            c0, t0 = time.process_time(), time.perf_counter()
             fn()
-            samples[name].append(time.perf_counter() - t0)
-    return {name: statistics.median(v) for name, v in samples.items()}
+            wall[name].append(time.perf_counter() - t0)
+            proc[name].append(time.process_time() - c0)
+    if cpu is not None:
+        cpu.update({name: statistics.median(v) for name, v in proc.items()})
+    return {name: statistics.median(v) for name, v in wall.items()}
 
 
 class NcpsLTCHead(Cell):
@@ -89,6 +99,7 @@ def recurrent_part(repeats: int) -> dict[str, float]:
 
         return go
 
+    cpu: dict[str, float] = {}
     times = timed_many(
         {
             "ncps": run(lambda: ncps_ltc(x)[0]),
@@ -97,6 +108,7 @@ def recurrent_part(repeats: int) -> dict[str, float]:
             "lstm": run(lambda: lstm(x)[0]),
         },
         repeats,
+        cpu=cpu,
     )
     t_ncps, t_ours, t_torch, t_lstm = (times[k] for k in ("ncps", "ours", "torch", "lstm"))
 
@@ -130,6 +142,8 @@ def recurrent_part(repeats: int) -> dict[str, float]:
         "ltc_torch_backend_speedup_vs_ncps": t_ncps / t_torch,
         "ltc_time_over_fused_lstm": t_ours / t_lstm,
         "ltc_max_abs_diff_vs_ncps": diff,
+        "ltc_speedup_vs_ncps_cpu_time": cpu["ncps"] / cpu["ours"],
+        "ltc_time_over_fused_lstm_cpu_time": cpu["ours"] / cpu["lstm"],
         "ltc_step_ms": 1e3 * t_step,
         "ncps_ltc_step_ms": 1e3 * t_step_ncps,
     }
@@ -193,6 +207,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  {label:<34}{value:>9.2f} ms {float(figures['ncps_ltc_ms']) / value:>6.1f}x")
     print(f"  our LTC / fused LSTM time: {figures['ltc_time_over_fused_lstm']:.2f}x; "
           f"max |ours - ncps| (outputs, grads): {figures['ltc_max_abs_diff_vs_ncps']:.2e}")  # fmt: skip
+    print(f"  by process CPU time: {figures['ltc_speedup_vs_ncps_cpu_time']:.1f}x faster than "
+          f"ncps, {figures['ltc_time_over_fused_lstm_cpu_time']:.2f}x fused LSTM")  # fmt: skip
     print(f"  one flight step of the cell: ours {figures['ltc_step_ms']:.3f} ms, "
           f"ncps {figures['ncps_ltc_step_ms']:.3f} ms")  # fmt: skip
 

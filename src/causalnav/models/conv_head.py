@@ -55,15 +55,23 @@ class ConvHead(nn.Module):
         return c * h * w
 
     def forward(self, images: torch.Tensor) -> torch.Tensor:
-        """(N, 3, H, W) -> (N, 8, h, w)."""
-        return self.layers(images)
+        """(N, 3, H, W) -> (N, 8, h, w) (contiguous)."""
+        return self.layers(_fast_layout(images)).contiguous()
 
     def feature_maps(self, images: torch.Tensor) -> list[torch.Tensor]:
         """Each layer's ReLU output, shallow to deep: [(N,16,..), (N,32,..), (N,64,..), (N,8,..)]."""
         maps = []
-        x = images
+        x = _fast_layout(images)
         for module in self.layers:
             x = module(x)
             if isinstance(module, nn.ReLU):
-                maps.append(x)
+                maps.append(x.contiguous())
         return maps
+
+
+def _fast_layout(images: torch.Tensor) -> torch.Tensor:
+    # On the CPU, oneDNN convolutions run ~1.3-1.5x faster (fwd+bwd, measured at 128 px) on
+    # channels-last input; the values are the same up to summation order.
+    if images.device.type == "cpu" and images.dim() == 4:
+        return images.contiguous(memory_format=torch.channels_last)
+    return images

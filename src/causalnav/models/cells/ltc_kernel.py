@@ -8,10 +8,10 @@ The LTC update (ncps' ``LTCCell._ode_solver``) per time step, with ``U`` unfolds
         den_j  = cm_t_j + gleak_j + denS_j + sum_{s -> j} a_s
         v_j    = num_j / (den_j + eps)
 
-where ``numS``/``denS`` are the sensory synapse terms (they depend only on the inputs, so the
-caller computes them for the whole sequence at once) and ``cm_t = cm / (dt / U)``. Only the
-wiring's synapses are visited (92 of 47x47 for the paper's NCP), instead of the dense
-``(B, N, N)`` tensors ncps builds six times per step.
+where ``numS``/``denS`` are the sensory synapse terms (they depend only on the inputs, so they
+are computed once per step, not once per unfold) and ``cm_t = cm / (dt / U)``. Only the
+wiring's synapses are visited (92 of 47x47 recurrent and 256 of 64x47 sensory ones for the
+paper's NCP), instead of the dense ``(B, N, N)`` tensors ncps builds six times per step.
 
 Two implementations with the same signature:
 
@@ -45,9 +45,18 @@ from causalnav.models.cells.ltc_source import SOURCE as _SOURCE
 __all__ = [
     "LTCWeights",
     "LTCWiring",
-    "kernel_available", "ltc_recurrence", "ltc_recurrence_kernel", "ltc_recurrence_torch"]
+    "kernel_available",
+    "ltc_recurrence",
+    "ltc_recurrence_kernel",
+    "ltc_recurrence_torch",
+]
 
-_FLAGS = ("-O3", "-std=c++17", "-shared", "-fPIC", "-pthread", "-fno-math-errno", "-fno-trapping-math", "-fopenmp-simd")
+# -fno-math-errno / -fno-trapping-math / -fopenmp-simd let the lane loops vectorise; none of
+# them changes results (no -ffast-math: it would reorder sums and drop NaN/inf semantics).
+_FLAGS = (
+    "-O3", "-std=c++17", "-shared", "-fPIC", "-pthread",
+    "-fno-math-errno", "-fno-trapping-math", "-fopenmp-simd",
+)  # fmt: skip
 _lock = threading.Lock()
 _library: ctypes.CDLL | None = None
 _load_error: str | None = None
