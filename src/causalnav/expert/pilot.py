@@ -15,6 +15,7 @@ Abort reasons (``ExpertResult.reason``): ``"collision"``, ``"timeout"``, ``"targ
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 from dataclasses import asdict, dataclass, field
 from typing import Any
@@ -43,12 +44,15 @@ class ExpertConfig:
         min_lookahead: shortest look-ahead, m.
         replan_every: control steps between re-plans (20 Hz; 10 = twice a second).
         timeout_s: simulated seconds before the run is aborted as ``"timeout"``.
-        max_plan_failures: consecutive failed re-plans (while following the last good path)
-            before the run is aborted as ``"unreachable"``.
+        max_plan_failures: consecutive failed re-plans (while following the last good path, or
+            hovering when it is blocked) before the run is aborted as ``"unreachable"``; a
+            failed plan is retried with twice the margin and three times the expansions first.
         check_ahead: metres of the current path ahead of the drone checked against the map each
             step (a blocked path triggers an immediate re-plan).
         frustum_margin_deg: the planner keeps the target this many degrees inside the camera's
             vertical field of view (static task).
+        switch_margin: a re-planned path replaces the current one (still free, same goal)
+            only when it is shorter by more than this fraction (hysteresis against dithering).
         planner: search settings.
     """
 
@@ -57,9 +61,10 @@ class ExpertConfig:
     min_lookahead: float = 1.5
     replan_every: int = 10
     timeout_s: float = 60.0
-    max_plan_failures: int = 3
+    max_plan_failures: int = 6
     check_ahead: float = 6.0
     frustum_margin_deg: float = 10.0
+    switch_margin: float = 0.15
     planner: PlannerConfig = field(default_factory=PlannerConfig)
 
     def __post_init__(self) -> None:
@@ -71,6 +76,8 @@ class ExpertConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ConfigError(f"ExpertConfig.{name}={value!r} must be an integer >= 1")
+        if not self.switch_margin >= 0:
+            raise ConfigError(f"ExpertConfig.switch_margin={self.switch_margin!r} must be >= 0")
         if not 0 <= self.frustum_margin_deg < 45:
             raise ConfigError(f"ExpertConfig.frustum_margin_deg={self.frustum_margin_deg!r} must be in [0, 45)")
 
@@ -155,7 +162,10 @@ class ExpertPilot:
         self.last_plan = -(10**9)
         self.plan_failures = 0
         self.goal: NDArray[np.float64] | None = None
-        self.stats = {"plans": 0, "plan_failures": 0, "expansions": 0}
+        self._path_goal: NDArray[np.float64] | None = None
+        self.stats = {"plans": 0, "plan_failures": 0, "expansions": 0, "hover_steps": 0}
+        p = config.planner
+        self._wide = dataclasses.replace(p, margin=2 * p.margin, max_expansions=3 * p.max_expansions)
         if task.route is not None:
             self.pursuit.set_path(task.route, env.position)
 
@@ -174,9 +184,13 @@ class ExpertPilot:
             res = plan_path(self.vmap, pos, goal, self.cfg.planner, visibility=self.visibility)
         if res is None or (res.path is None and res.reason != TARGET_OCCUPIED):
             res = plan_path(self.vmap, pos, goal, self.cfg.planner)
+        if res.path is None and res.reason != TARGET_OCCUPIED:  # a wider, longer search
+            self.stats["expansions"] += res.expansions
+            res = plan_path(self.vmap, pos, goal, self._wide)
         self.stats["expansions"] += res.expansions
         if res.path is not None:
-            self.pursuit.set_path(res.path, pos)
+            if not self._keep_current(pos, res.path.length, goal):
+                self.pursuit.set_path(res.path, pos)
             self.plan_failures = 0
             return None
         if res.reason == TARGET_OCCUPIED and retry and self.task.retarget(pos):
@@ -187,35 +201,69 @@ class ExpertPilot:
             return res.reason
         return res.reason if self.plan_failures >= self.cfg.max_plan_failures else None
 
-    def _ahead_blocked(self, inflation: int | None) -> bool:
+    def _keep_current(self, pos: NDArray[np.float64], new_length: float, goal: NDArray[np.float64]) -> bool:
+        """Hysteresis against dithering between routes: keep following the current path when
+        it still ends at this goal, its remainder is free in the map, and the new path is not
+        shorter by more than ``switch_margin``."""
+        path = self.pursuit.path
+        if path is None or self._path_goal is None or not np.array_equal(self._path_goal, goal):
+            self._path_goal = np.array(goal, dtype=np.float64)
+            return False
+        remaining = self.pursuit.remaining() + float(
+            np.linalg.norm(path.at(self.pursuit.progress) - pos))
+        if remaining > new_length * (1.0 + self.cfg.switch_margin):
+            return False
+        rest = path.samples[path.s >= self.pursuit.progress]
+        rest = rest[np.linalg.norm(rest - pos, axis=1) > 1.0]
+        end = self.vmap.voxel_index(path.end[None])
+        rest = rest[~np.all(self.vmap.voxel_index(rest) == end, axis=1)]
+        return not bool(rest.shape[0]) or not bool(self.vmap.occupied(rest).any())
+
+    def _ahead_blocked(self, pos: NDArray[np.float64], inflation: int | None) -> bool:
+        """Whether the path ahead (``check_ahead`` m; a fixed route: to its end) now crosses an
+        occupied voxel, ignoring the first metre around the drone and the goal's voxel."""
         path = self.pursuit.path
         if path is None:
             return False
-        s0 = self.pursuit.progress + 0.5
-        sel = (path.s >= s0) & (path.s <= s0 + self.cfg.check_ahead)
-        if self.task.route is not None:
-            sel = path.s >= s0  # a fixed path is checked to its end
+        s0 = self.pursuit.progress
+        sel = path.s >= s0
+        if self.task.route is None:
+            sel &= path.s <= s0 + self.cfg.check_ahead
         pts = path.samples[sel]
+        pts = pts[np.linalg.norm(pts - pos, axis=1) > 1.0]
         end = self.vmap.voxel_index(path.end[None])
         pts = pts[~np.all(self.vmap.voxel_index(pts) == end, axis=1)]
         return bool(pts.shape[0]) and bool(self.vmap.occupied(pts, inflation).any())
 
     def command(self, step: int) -> tuple[NDArray[np.float64] | None, str | None]:
-        """Scan, (re)plan and pursue: the action ``(4,)`` for this step, or an abort reason."""
+        """Scan, (re)plan and pursue: the action ``(4,)`` for this step, or an abort reason.
+
+        A blocked path triggers a re-plan (at most every ``replan_every // 2`` steps); while no
+        new path is found the drone hovers, facing the marker."""
         env, task = self.env, self.task
         pos = np.asarray(env.position, dtype=np.float64)
         if step > 0:
             self.vmap.insert(env.lidar_scan())
+        hover = False
         if task.route is not None:
-            if step % self.cfg.replan_every == 0 and self._ahead_blocked(inflation=0):
+            if step % self.cfg.replan_every == 0 and self._ahead_blocked(pos, inflation=0):
                 return None, PATH_OCCUPIED
         else:
             goal_moved = self.goal is None or task.goal is None or not np.array_equal(self.goal, task.goal)
-            due = step - self.last_plan >= self.cfg.replan_every
-            if goal_moved or due or self._ahead_blocked(inflation=None):
+            since = step - self.last_plan
+            blocked = self._ahead_blocked(pos, inflation=None)
+            if goal_moved or since >= self.cfg.replan_every or (
+                blocked and since >= max(1, self.cfg.replan_every // 2)
+            ):
                 reason = self._plan(pos, step)
                 if reason is not None:
                     return None, reason
+                blocked = self.plan_failures > 0 and blocked
+            hover = blocked and self.plan_failures > 0
+        if hover:
+            self.stats["hover_steps"] += 1
+            yaw = _yaw_towards(pos, task.face, float(env.yaw))
+            return np.array([0.0, 0.0, 0.0, yaw]), None
         _, vel = self.pursuit.step(pos)
         yaw = _yaw_towards(pos, task.face, float(env.yaw))
         return np.array([vel[0], vel[1], vel[2], yaw], dtype=np.float64), None

@@ -57,7 +57,7 @@ class PlannerConfig:
     z_max: float = 40.0
     z_margin: float = 4.0
     resolution: float = 0.1
-    goal_tolerance: float = 1.0
+    goal_tolerance: float = 1.45
 
     def __post_init__(self) -> None:
         if self.max_expansions < 1:

@@ -34,7 +34,8 @@ class ChaseConfig:
         momentum: how strongly each step keeps the previous direction (von Mises-like
             concentration on the cosine between successive steps, >= 0).
         height: heights above the ground the walk may use, (low, high) m.
-        knot_every: every n-th voxel of the walk becomes a spline knot.
+        knot_every: every n-th voxel of the walk becomes a spline knot (more of them when
+            that spline clips an occupied voxel).
         lookahead: distance of the cube ahead of the drone's nearest path point, m.
         success_radius: the task succeeds when the drone is this close to the path's end, m.
         map: the lidar voxel cache the walk is checked against.
@@ -83,7 +84,7 @@ def random_walk(
         nxt = cur + _MOVES * vs
         unit = _MOVES / np.linalg.norm(_MOVES, axis=1, keepdims=True)
         cos = unit @ direction
-        ok = (cos > 0.2) & (nxt[:, 2] >= config.height[0]) & (nxt[:, 2] <= config.height[1])
+        ok = (cos > 0.0) & (nxt[:, 2] >= config.height[0]) & (nxt[:, 2] <= config.height[1])
         ok &= (nxt[:, 0] > xmin) & (nxt[:, 0] < xmax) & (nxt[:, 1] > ymin) & (nxt[:, 1] < ymax)
         keys = np.rint(nxt / vs).astype(int)
         ok &= np.array([tuple(k) not in visited for k in keys])
@@ -126,9 +127,8 @@ class ChaseTask(NavTask):
             walk = random_walk(self.vmap, start, float(env.yaw), length, rng, cfg, env.world.bounds)
             if walk is None:
                 continue
-            knots = np.concatenate([[start], walk[1:-1][cfg.knot_every - 1 :: cfg.knot_every], walk[-1:]])
-            path = SplinePath(knots)
-            if self.vmap.occupied(path.samples[path.s > 1.0]).any():
+            path = self.fit(start, walk)
+            if path is None:
                 continue
             self.attempts_used = attempt
             self.route = path
@@ -142,6 +142,16 @@ class ChaseTask(NavTask):
         self.pursuit = PurePursuit(pursuit_cfg)
         self.pursuit.set_path(self.route, start)
         self._move_cube(env)
+
+    def fit(self, start: NDArray[np.float64], walk: NDArray[np.float64]) -> SplinePath | None:
+        """The spline through every ``knot_every``-th voxel of the walk, or through more of them
+        when that one clips an occupied voxel of the map; None when all do."""
+        for every in sorted({self.config.knot_every, 2, 1}, reverse=True):
+            inner = walk[1:-1][every - 1 :: every]
+            path = SplinePath(np.concatenate([[start], inner, walk[-1:]]))
+            if not self.vmap.occupied(path.samples[path.s > 1.0]).any():
+                return path
+        return None
 
     def _move_cube(self, env: Any) -> None:
         assert self.pursuit is not None

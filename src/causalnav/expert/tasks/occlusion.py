@@ -14,12 +14,32 @@ from causalnav.sim.tasks import register_task
 LATERAL_OFFSETS = (4.0, -4.0, 8.0, -8.0)
 
 
+def hidden_in_camera(
+    env: Any, target: NDArray[np.float64], depth: NDArray[np.float32], half: float = 0.25
+) -> bool:
+    """True when a surface lies in front of the cube (centre and 8 corners, half-edge ``half``
+    m) in the camera's depth image ``(H, W)`` m: the cube would not be seen."""
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * half
+    pts = np.concatenate([target[None], target + corners])
+    uv = env.camera.project(env.data, pts)
+    if not np.all(np.isfinite(uv)):
+        return False
+    size = depth.shape[0]
+    cols = np.clip(np.floor(uv[:, 0]).astype(int), 0, size - 1)
+    rows = np.clip(np.floor(uv[:, 1]).astype(int), 0, size - 1)
+    cid = env.camera.camera.fixedcamid
+    rot = np.asarray(env.data.cam_xmat[cid]).reshape(3, 3)
+    axial = -((pts - env.data.cam_xpos[cid]) @ rot)[:, 2]
+    return bool(np.all(depth[rows, cols] < axial - 0.3))
+
+
 @register_task("occlusion")
 class OcclusionTask(StaticTask):
     """Like ``static`` (same placement rules and success test), but the target is chosen
     among the free voxels in the camera frustum whose line of sight from the camera is blocked
     by a lidar voxel, yet in sight from a free point 4-8 m to the side of the start: it starts
-    hidden behind an obstacle and comes into view on the way. When
+    hidden behind an obstacle and comes into view on the way. The camera's depth image confirms
+    it: a surface lies in front of the cube's centre and corners. When
     no hidden voxel exists in view, placement fails with ``"no-occluded-target"``. The expert
     does not keep it in sight while planning. ``occluded_at_start`` is reported in ``info``."""
 
@@ -31,9 +51,14 @@ class OcclusionTask(StaticTask):
         self.occluded_at_start = False
         self._start: NDArray[np.float64] | None = None
 
-    def choose(self, candidates: NDArray[np.float64], sight: NDArray[np.bool_]) -> int | None:
+    def choose(self, env: Any, candidates: NDArray[np.float64], sight: NDArray[np.bool_]) -> int | None:
+        depth: NDArray[np.float32] | None = None
         for i in np.flatnonzero(~sight):
-            if self._seen_from_aside(candidates[i]):
+            if not self._seen_from_aside(candidates[i]):
+                continue
+            if depth is None:
+                depth = env.render_frame().depth  # the camera's view without the cube
+            if hidden_in_camera(env, candidates[i], depth):
                 self.occluded_at_start = True
                 return int(i)
         self.occluded_at_start = False

@@ -31,7 +31,8 @@ class StaticConfig:
     Attributes:
         distance: horizontal distance of the target from the drone at the start, (low, high) m
             (the paper: less than 25 m).
-        height: target height above the ground, (low, high) m.
+        height: target height above the ground, (low, high) m; snapped to voxel centres
+            (3 or 4 m with 1 m voxels: above the inflated undergrowth).
         success_radius: the task succeeds when the drone is this close to the target, m.
         frustum_margin: the target projects at least this fraction of the image side inside
             the image edges at the start.
@@ -40,7 +41,7 @@ class StaticConfig:
     """
 
     distance: tuple[float, float] = (8.0, 24.0)
-    height: tuple[float, float] = (1.5, 4.0)
+    height: tuple[float, float] = (2.6, 4.4)
     success_radius: float = 1.5
     frustum_margin: float = 0.15
     candidates: int = 600
@@ -77,14 +78,14 @@ class StaticTask(NavTask):
         super().__init__(config or StaticConfig())
         self.target: NDArray[np.float64] | None = None
 
-    def choose(self, candidates: NDArray[np.float64], sight: NDArray[np.bool_]) -> int | None:
+    def choose(self, env: Any, candidates: NDArray[np.float64], sight: NDArray[np.bool_]) -> int | None:
         """Index of the candidate to use (first one in sight), or None."""
         hits = np.flatnonzero(sight)
         return int(hits[0]) if hits.size else None
 
     def place(self, env: Any, rng: np.random.Generator) -> None:
         cand, sight = visible_free_targets(env, rng, self.config, self.vmap)
-        pick = self.choose(cand, sight)
+        pick = self.choose(env, cand, sight)
         if pick is None:
             self.failure = "no-target"
             self.target = None

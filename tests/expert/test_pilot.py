@@ -1,0 +1,104 @@
+"""The expert flies each task's seeded episodes on the real simulator (32 px images)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from causalnav.data.schema import ARRAY_NAMES, Episode
+from causalnav.errors import ConfigError
+from causalnav.expert.pilot import ExpertConfig, ExpertResult, fly_expert_episode
+from causalnav.expert.tasks import HikingConfig, HikingTask
+
+FOREST = "causalnav/Forest-v0"
+SIZE = 32
+
+
+@pytest.fixture(scope="module")
+def static_run() -> ExpertResult:
+    return fly_expert_episode(FOREST, "static", 1, image_size=SIZE)
+
+
+def check_episode(ep: Episode, task: str) -> None:
+    ep.validate()
+    assert set(ep.arrays) == set(ARRAY_NAMES)
+    assert ep.attrs["task"] == task and ep.attrs["env_id"] == FOREST
+    assert ep.attrs["image_size"] == SIZE and ep["image"].shape[1:] == (SIZE, SIZE, 3)
+    assert not ep["collision"].any()
+    speed = np.linalg.norm(ep["command"][:, :3], axis=1)
+    assert speed.max() <= ExpertConfig().speed + 1e-5
+    assert ep["image"].std() > 5  # real frames, not blank
+    # the records are a trajectory at 20 Hz: consecutive positions within max speed * 50 ms
+    step = np.linalg.norm(np.diff(ep["position"], axis=0), axis=1)
+    assert step.max() < 0.05 * 5.0 + 1e-6
+
+
+def test_static_expert_reaches_target(static_run: ExpertResult) -> None:
+    assert static_run.reason == "ok", static_run
+    ep = static_run.episode
+    check_episode(ep, "static")
+    target = ep["target"][0]
+    assert np.all(ep["target"] == target)  # a static target
+    np.testing.assert_allclose(ep["markers"][0, 0], target)
+    # ended within ~1.5 m of it: the last record is one step before success
+    assert np.linalg.norm(ep["position"][-1] - target) < 1.5 + 0.15
+    # yaw faces the target while recording: commanded yaw = bearing to the target
+    d = target[:2] - ep["position"][:, :2]
+    far = np.linalg.norm(d, axis=1) > 1.0
+    bearing = np.arctan2(d[:, 1], d[:, 0])
+    err = np.angle(np.exp(1j * (ep["command"][:, 3] - bearing)))
+    assert np.abs(err[far]).max() < 1e-4
+    assert ep.attrs["expert"]["speed"] == ExpertConfig().speed
+    assert ep.attrs["world_seed"] == ep.attrs["world"]["seed"]
+
+
+def test_expert_is_deterministic(static_run: ExpertResult) -> None:
+    again = fly_expert_episode(FOREST, "static", 1, image_size=SIZE)
+    assert again.reason == static_run.reason and again.steps == static_run.steps
+    for name in ARRAY_NAMES:
+        np.testing.assert_array_equal(again.episode[name], static_run.episode[name], err_msg=name)
+    assert again.episode.attrs == static_run.episode.attrs
+
+
+def test_chase_expert_follows_the_cube() -> None:
+    res = fly_expert_episode(FOREST, "chase", 0, image_size=SIZE)
+    assert res.reason == "ok", res
+    ep = res.episode
+    check_episode(ep, "chase")
+    cube = ep["target"]
+    assert np.linalg.norm(cube[-1] - cube[0]) > 10.0  # the cube moved along the path
+    gap = np.linalg.norm(cube - ep["position"], axis=1)
+    assert np.median(gap) < 4.5  # the drone keeps up with it (look-ahead 3 m)
+    np.testing.assert_allclose(ep["markers"][:, 0], cube)
+
+
+def test_occlusion_expert_completes() -> None:
+    res = fly_expert_episode(FOREST, "occlusion", 0, image_size=SIZE)
+    assert res.reason == "ok", res
+    check_episode(res.episode, "occlusion")
+
+
+def test_hiking_expert_visits_markers_in_turn() -> None:
+    task = HikingTask(HikingConfig(n_markers=2))
+    res = fly_expert_episode(FOREST, task, 0, image_size=SIZE)
+    assert res.reason == "ok", res
+    ep = res.episode
+    check_episode(ep, "hiking")
+    phase = ep["phase"]
+    assert phase[0] == 0 and phase[-1] == 1 and np.all(np.diff(phase) >= 0)
+    blazes = ep["markers"][0, 1:3]
+    for k in range(2):  # each blaze reached (within 3 m) during its phase or right after
+        rows = np.flatnonzero(phase == k)
+        reach = np.linalg.norm(ep["position"][rows[-1]] - blazes[k])
+        assert reach < 3.0 + 0.15
+    np.testing.assert_allclose(ep["target"][phase == 1][0], blazes[1])
+    assert task.phase == 0  # the caller's task object is copied, not mutated
+
+
+def test_unknown_task_and_bad_config() -> None:
+    with pytest.raises(ConfigError, match="unknown task"):
+        fly_expert_episode(FOREST, "nope", 0, image_size=SIZE)
+    with pytest.raises(ConfigError, match="speed"):
+        ExpertConfig(speed=-1.0)
+    with pytest.raises(ConfigError, match="replan_every"):
+        ExpertConfig(replan_every=0)
