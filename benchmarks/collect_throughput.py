@@ -50,6 +50,8 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=4)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--sizes", type=int, nargs="+", default=[128, 256])
+    parser.add_argument("--success-episodes", type=int, default=0,
+                        help="also fly this many slots at 16 px (2 workers) for the success rate")
     parser.add_argument("--json", action="store_true", help="end with one JSON line")
     args = parser.parse_args()
 
@@ -61,11 +63,16 @@ def main() -> None:
                 rows.append(_run(args.task, args.world, args.weather, args.episodes, args.seed,
                                  size, workers, out))
 
-    # every run fills the same slots with the same attempts: success from one of them
-    success = rows[0]["episodes"] / rows[0]["attempts"]
+        # every run fills the same slots with the same attempts: success from one of them
+        kept, attempts = rows[0]["episodes"], rows[0]["attempts"]
+        if args.success_episodes > 0:
+            extra = _run(args.task, args.world, args.weather, args.success_episodes,
+                         args.seed + 1, 16, 2, Path(tmp) / "success")
+            kept, attempts = kept + extra["episodes"], attempts + extra["attempts"]
+    success = kept / attempts
     print(f"collection: task={args.task} world={args.world} weather={args.weather} "
           f"episodes={args.episodes} seed={args.seed}")
-    print(f"expert success: {rows[0]['episodes']} kept / {rows[0]['attempts']} attempted "
+    print(f"expert success: {kept} kept / {attempts} attempted "
           f"= {100 * success:.1f}%")
     header = (f"{'size':>5} {'workers':>7} {'records':>7} {'seconds':>8} {'records/s':>9} "
               f"{'ratio vs 1w':>11} {'bytes/record':>12} {'image B/rec':>11} {'raw image B':>11} "
@@ -73,7 +80,7 @@ def main() -> None:
     print(header)
     figures: dict[str, Any] = {"expert_success_static_clear" if args.task == "static"
                                and args.weather == "clear" else f"expert_success_{args.task}":
-                               success}
+                               success, "expert_attempts": attempts}
     for row in rows:
         base = next(r for r in rows if r["size"] == row["size"] and r["workers"] == 1)
         ratio = row["records_per_s"] / base["records_per_s"]
