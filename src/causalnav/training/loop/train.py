@@ -115,6 +115,8 @@ def train(config: TrainConfig, *, callbacks: Sequence[pl.Callback] = ()) -> Path
             warnings.filterwarnings("ignore", message=r"Checkpoint directory .* is not empty")
             # short smoke runs have fewer batches than the logging period: nothing to fix there
             warnings.filterwarnings("ignore", message=r"The number of training batches")
+            # Lightning 2.6 with torch 2.13 warns about its own use of torch's pytree API
+            warnings.filterwarnings("ignore", message=r".*isinstance\(treespec, LeafSpec\)")
             trainer = _trainer(config, run_dir, callbacks)
             if not resuming:
                 trainer.validate(module, datamodule=datamodule, verbose=False)
