@@ -192,3 +192,18 @@ def test_verify_levels(tmp_path: Path) -> None:
         assert len(open_dataset(root, verify="quick").entries) == 1
     with pytest.raises(ConfigError, match="verify='fast'"):
         open_dataset(root, verify="fast")  # type: ignore[arg-type]
+
+
+def test_second_write_of_a_slot_keeps_the_first_copy(tmp_path: Path) -> None:
+    from causalnav.data.store import write_episode_group
+
+    root = write_synthetic_dataset(tmp_path / "ds", episodes=1, length=30, image_size=16)
+    before = open_dataset(root).read_episode(0)
+    same = open_dataset(root).read_episode(0)
+    entry = write_episode_group(root, 0, same, seed=1, attempt=0, split="train")
+    assert entry.checksum == open_dataset(root).entry(0).checksum
+    assert not (root / ".partial").exists()
+    other = make_synthetic_episode(length=30, image_size=16, seed=99)
+    with pytest.raises(DataError, match="holds a different episode"):
+        write_episode_group(root, 0, other, seed=99, attempt=0, split="train")
+    np.testing.assert_array_equal(open_dataset(root).read_episode(0)["image"], before["image"])

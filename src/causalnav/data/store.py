@@ -110,7 +110,10 @@ def write_episode_group(
     """Validate ``episode`` and write it atomically as ``root/episodes/<slot>``; return its entry.
 
     Does not touch the manifest (so worker processes may call it); the caller records the entry
-    with :meth:`DatasetWriter.record`. Raises ``DataError`` when the slot already exists.
+    with :meth:`DatasetWriter.record`. When the slot already holds the same episode (same
+    SHA-256; e.g. written by a worker orphaned by a killed collector) the new copy is dropped;
+    a different episode there raises ``DataError``. Atomic against killed processes; files are
+    not fsync'ed, so a power loss may still leave a damaged episode (found by the checks).
     """
     from causalnav import code_version
 
