@@ -138,8 +138,10 @@ class WindowDataset(TorchDataset[tuple[torch.Tensor, torch.Tensor]]):
             frames = self._images[slot][start:stop]
         else:
             frames = self.dataset.read(slot, IMAGE, start, stop)
-        images = torch.from_numpy(np.ascontiguousarray(frames)).permute(0, 3, 1, 2)
-        images = images.to(torch.float32).div_(255.0).contiguous()
+        # one pass uint8 (T, H, W, 3) -> float32 (T, 3, H, W), then an in-place scale
+        images = torch.empty((frames.shape[0], 3, *frames.shape[1:3]), dtype=torch.float32)
+        images.copy_(torch.from_numpy(np.ascontiguousarray(frames)).permute(0, 3, 1, 2))
+        images.div_(255.0)
         labels = torch.from_numpy(self._labels[slot][start:stop].copy())
         return images, labels
 
