@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import pytest
 import torch
 
@@ -64,7 +66,7 @@ def test_outputs_depend_on_images_and_gradients_reach_the_conv_head(policy) -> N
 
 
 def test_config_round_trip_rebuilds_the_same_architecture(policy) -> None:
-    data = policy.config.to_dict()
+    data = json.loads(json.dumps(policy.config.to_dict()))  # through JSON, as in checkpoints
     assert data["name"] == policy.config.name and data["image_size"] == SIZE
     again = ModelConfig.from_dict(data)
     assert again == policy.config
@@ -79,3 +81,14 @@ def test_parameter_counts_are_printed(policy, capsys: pytest.CaptureFixture[str]
         print(f"\n{policy.config.name:>10} @ {SIZE}px parameters: {counts}")
     assert counts["conv"] == 16_168
     assert counts["total"] == sum(p.numel() for p in policy.parameters() if p.requires_grad)
+
+
+def test_overrides_reach_the_head_and_survive_the_round_trip() -> None:
+    policy = build_model("ncp", SIZE, ode_unfolds=3, feature_dim=16)
+    assert policy.cell.ode_unfolds == 3 and policy.config.feature_dim == 16
+    assert policy.cell.input_size == 16
+    again = ModelConfig.from_dict(json.loads(json.dumps(policy.config.to_dict())))
+    assert again.head.ode_unfolds == 3 and again == policy.config
+    cnn = build_model("cnn", SIZE, hidden=[100, 10], dropout=[0.1, 0.1])
+    assert ModelConfig.from_dict(json.loads(json.dumps(cnn.config.to_dict()))) == cnn.config
+    assert build_model("odernn", SIZE, solver="rk4").cell.config.solver == "rk4"
