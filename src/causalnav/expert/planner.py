@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import heapq
 import itertools
-from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -193,14 +192,15 @@ def plan_path(
     goal_cells = {t_flat}
     if goal_blocked:
         goal_cells |= _goal_region(box, g1, goal_grid, cfg.goal_tolerance / vs)
-    visible = _visibility_fn(box, goal_grid, visibility, vs) if visibility else None
+    visible = _visibility_mask(box, goal_grid, visibility, vs) if visibility else None
 
     n_cells = box.free.shape[0]
+    coords = np.indices(tuple(box.shape)).reshape(3, -1).T
+    h_all = np.linalg.norm(coords - g1, axis=1) * (vs * cfg.heuristic_weight)
     g_cost = np.full(n_cells, np.inf)
     parent = np.full(n_cells, -1, dtype=np.int64)
     closed = np.zeros(n_cells, dtype=bool)
     g_cost[s_flat] = 0.0
-    w = cfg.heuristic_weight
     heap: list[tuple[float, int, int]] = [(0.0, 0, s_flat)]
     counter = 1
     expansions = 0
@@ -218,15 +218,14 @@ def plan_path(
         ok = box.free[cur + box.sub_moves].all(axis=1) & ~closed[nbrs]
         new_g = g_cost[cur] + _STEP_COST * vs
         ok &= new_g < g_cost[nbrs]
-        if visible is not None and ok.any():
-            ok[ok] = visible(nbrs[ok]) | (nbrs[ok] == t_flat)
+        if visible is not None:
+            ok &= visible[nbrs]
         if not ok.any():
             continue
         cand, cand_g = nbrs[ok], new_g[ok]
         g_cost[cand] = cand_g
         parent[cand] = cur
-        h = np.linalg.norm(box.unflat(cand) - g1, axis=1) * vs
-        for f, c in zip((cand_g + w * h).tolist(), cand.tolist(), strict=True):
+        for f, c in zip((cand_g + h_all[cand]).tolist(), cand.tolist(), strict=True):
             heapq.heappush(heap, (f, counter, c))
             counter += 1
     if not found:
@@ -259,35 +258,34 @@ def _goal_region(
     return out
 
 
-def _visibility_fn(
+def _visibility_mask(
     box: _Box, goal_grid: NDArray[np.float64], vis: Visibility, vs: float
-) -> Callable[[NDArray[np.int64]], NDArray[np.bool_]]:
-    """A cached test: flat cells (M,) -> bool (M,), goal visible from the cell's centre."""
-    cache = np.full(box.free.shape[0], -1, dtype=np.int8)
+) -> NDArray[np.bool_]:
+    """``(cells,)`` bool over the flat box: the goal is seen from the cell's centre (no lidar
+    voxel on the line of sight, sampled every half voxel; within the vertical field of view
+    unless within ``exempt_radius``). Computed for the free cells in vectorised chunks."""
     raw = box.raw.reshape(-1)
     goal_cell = int(box.flat(np.rint(goal_grid).astype(np.int64)))
     tan_half = np.tan(np.radians(vis.vfov_deg) / 2) if vis.vfov_deg is not None else None
     exempt = vis.exempt_radius / vs
-
-    def visible(cells: NDArray[np.int64]) -> NDArray[np.bool_]:
-        todo = cells[cache[cells] < 0]
-        if todo.size:
-            centres = box.unflat(todo).astype(np.float64)
-            delta = goal_grid - centres
-            dist = np.linalg.norm(delta, axis=1)
-            n = max(2, int(np.ceil(dist.max() / 0.5)) + 1)
-            t = np.linspace(0.0, 1.0, n)[None, :, None]
-            pts = np.rint(centres[:, None, :] + t * delta[:, None, :]).astype(np.int64)
-            flat = pts @ box.strides
-            blocked = raw[flat] & (flat != goal_cell)
-            ok = ~blocked.any(axis=1)
-            if tan_half is not None:
-                horiz = np.linalg.norm(delta[:, :2], axis=1)
-                ok &= (np.abs(delta[:, 2]) <= tan_half * horiz) | (dist <= exempt)
-            cache[todo] = ok
-        return cache[cells].astype(bool)
-
-    return visible
+    out = np.zeros(box.free.shape[0], dtype=bool)
+    cells = np.flatnonzero(box.free)
+    for lo in range(0, cells.shape[0], 2048):
+        chunk = cells[lo : lo + 2048]
+        centres = box.unflat(chunk).astype(np.float64)
+        delta = goal_grid - centres
+        dist = np.linalg.norm(delta, axis=1)
+        n = max(2, int(np.ceil(dist.max() / 0.5)) + 1)
+        t = np.linspace(0.0, 1.0, n, dtype=np.float64)[None, :, None]
+        pts = np.rint(centres[:, None, :] + t * delta[:, None, :]).astype(np.int64)
+        flat = pts @ box.strides
+        ok = ~(raw[flat] & (flat != goal_cell)).any(axis=1)
+        if tan_half is not None:
+            horiz = np.linalg.norm(delta[:, :2], axis=1)
+            ok &= (np.abs(delta[:, 2]) <= tan_half * horiz) | (dist <= exempt)
+        out[chunk] = ok
+    out[goal_cell] = True
+    return out
 
 
 def _smooth(
