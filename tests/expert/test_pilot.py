@@ -102,3 +102,10 @@ def test_unknown_task_and_bad_config() -> None:
         ExpertConfig(speed=-1.0)
     with pytest.raises(ConfigError, match="replan_every"):
         ExpertConfig(replan_every=0)
+
+
+def test_expert_config_dict_round_trip() -> None:
+    cfg = ExpertConfig(speed=3.0, replan_every=5)
+    assert ExpertConfig.from_dict(cfg.to_dict()) == cfg
+    with pytest.raises(ConfigError, match="unknown ExpertConfig"):
+        ExpertConfig.from_dict({"sped": 1.0})

@@ -91,7 +91,24 @@ class ExpertConfig:
                              min_lookahead=self.min_lookahead, min_speed=min(0.5, v))
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-able settings (the planner nested as a dict)."""
         return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> ExpertConfig:
+        """Inverse of :meth:`to_dict`; unknown keys raise ``ConfigError`` naming them."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise ConfigError(f"unknown ExpertConfig field(s) {unknown}; known: {sorted(known)}")
+        kwargs = dict(d)
+        if isinstance(kwargs.get("planner"), dict):
+            pk = {f.name for f in dataclasses.fields(PlannerConfig)}
+            bad = sorted(set(kwargs["planner"]) - pk)
+            if bad:
+                raise ConfigError(f"unknown PlannerConfig field(s) {bad}; known: {sorted(pk)}")
+            kwargs["planner"] = PlannerConfig(**kwargs["planner"])
+        return cls(**kwargs)
 
 
 @dataclass
@@ -276,7 +293,7 @@ def fly_expert_episode(
     *,
     weather: str = "Clear-v0",
     image_size: int = 128,
-    expert: ExpertConfig | None = None,
+    expert: ExpertConfig | dict[str, Any] | None = None,
     weather_intensity: float = 1.0,
 ) -> ExpertResult:
     """Fly the expert on ``task`` (a registered name or a task object, copied) in a fresh
@@ -284,7 +301,8 @@ def fly_expert_episode(
 
     Returns :class:`ExpertResult`; its ``episode`` (arrays at 20 Hz, see
     :mod:`causalnav.data.schema`) is set only when the task succeeded. Deterministic: the same
-    arguments give the same episode, bit for bit.
+    arguments give the same episode, bit for bit. ``expert`` may also be an
+    ``ExpertConfig.to_dict()`` dict; ``weather_intensity`` scales the weather (1 = nominal).
     """
     import gymnasium as gym
 
@@ -293,7 +311,11 @@ def fly_expert_episode(
     from causalnav.data.schema import CONTROL_RATE_HZ, Episode
     from causalnav.sim.tasks import make_task
 
+    if isinstance(expert, dict):
+        expert = ExpertConfig.from_dict(expert)
     cfg = expert or ExpertConfig()
+    if not isinstance(cfg, ExpertConfig):
+        raise ConfigError(f"expert={expert!r} must be an ExpertConfig or its dict")
     task_obj = make_task(task) if isinstance(task, str) else copy.deepcopy(task)
     if not isinstance(task_obj, NavTask):
         raise ConfigError(f"task {task!r} is not one of the expert's tasks (causalnav.expert.tasks)")
