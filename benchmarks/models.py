@@ -216,20 +216,25 @@ def main(argv: list[str] | None = None) -> int:
     names = [n for n in args.models.split(",") if n]
     steps = {"ncps-ltc": training_step("ncp", size, swap_ncps=True)}
     steps.update({name: training_step(name, size) for name in names})
-    train = timed_many(steps, 3 if args.quick else 7, warmup=1, budget_s=120.0)
+    train_cpu: dict[str, float] = {}
+    train = timed_many(steps, 3 if args.quick else 7, warmup=1, budget_s=120.0, cpu=train_cpu)
     flight = timed_many({n: flight_step(n, size) for n in names}, repeats * 4, warmup=5)
     figures["ncps_policy_windows_per_s"] = BATCH / train["ncps-ltc"]
-    print(f"\nTraining step (fwd+bwd+Adam), batch {BATCH} x {STEPS} at {size}x{size}")
-    print(f"  {'family':<26}{'ms/step':>10}{'windows/s':>11}{'flight step ms':>16}")
+    print(f"\nTraining step (fwd+bwd+Adam), batch {BATCH} x {STEPS} at {size}x{size} "
+          f"(wall and process-CPU medians)")  # fmt: skip
+    print(f"  {'family':<26}{'wall ms':>10}{'cpu ms':>10}{'windows/s':>11}{'flight step ms':>16}")
     base = train["ncps-ltc"]
-    print(f"  {'ncp with ncps LTC (base)':<26}{1e3 * base:>10.1f}{BATCH / base:>11.1f}")
+    print(f"  {'ncp with ncps LTC (base)':<26}{1e3 * base:>10.1f}"
+          f"{1e3 * train_cpu['ncps-ltc']:>10.1f}{BATCH / base:>11.1f}")  # fmt: skip
     for name in names:
         figures[f"{name}_windows_per_s"] = BATCH / train[name]
+        figures[f"{name}_windows_per_cpu_s"] = BATCH / train_cpu[name]
         figures[f"{name}_flight_step_ms"] = 1e3 * flight[name]
-        print(f"  {name:<26}{1e3 * train[name]:>10.1f}{BATCH / train[name]:>11.1f}"
-              f"{1e3 * flight[name]:>16.3f}")  # fmt: skip
+        print(f"  {name:<26}{1e3 * train[name]:>10.1f}{1e3 * train_cpu[name]:>10.1f}"
+              f"{BATCH / train[name]:>11.1f}{1e3 * flight[name]:>16.3f}")  # fmt: skip
     if "ncp" in train:
         figures["ncp_policy_speedup_vs_ncps"] = base / train["ncp"]
+        figures["ncp_policy_speedup_vs_ncps_cpu_time"] = train_cpu["ncps-ltc"] / train_cpu["ncp"]
         print(f"  full ncp policy with our LTC vs ncps LTC: "
               f"{figures['ncp_policy_speedup_vs_ncps']:.1f}x faster")  # fmt: skip
     if args.json:
