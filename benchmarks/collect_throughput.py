@@ -19,6 +19,7 @@ import argparse
 import json
 import tempfile
 import time
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -36,7 +37,7 @@ def _run(task: str, world: str, weather: str, episodes: int, seed: int, size: in
     seconds = time.perf_counter() - start
     s = dataset_summary(out, labels=False)
     return {"size": size, "workers": workers, "seconds": seconds, "records": s["records"],
-            "attempts": s["attempts"], "episodes": s["episodes"],
+            "attempts": s["attempts"], "episodes": s["episodes"], "failures": s["failures"],
             "records_per_s": s["records"] / seconds, "bytes_per_record": s["bytes_per_record"],
             "image_bytes_per_record": s["image_bytes_per_record"],
             "checksums": [e.checksum for e in open_dataset(out).entries]}
@@ -65,22 +66,25 @@ def main() -> None:
 
         # every run fills the same slots with the same attempts: success from one of them
         kept, attempts = rows[0]["episodes"], rows[0]["attempts"]
+        failures = Counter(rows[0]["failures"])
         if args.success_episodes > 0:
             extra = _run(args.task, args.world, args.weather, args.success_episodes,
                          args.seed + 1, 16, 2, Path(tmp) / "success")
             kept, attempts = kept + extra["episodes"], attempts + extra["attempts"]
+            failures.update(extra["failures"])
     success = kept / attempts
     print(f"collection: task={args.task} world={args.world} weather={args.weather} "
           f"episodes={args.episodes} seed={args.seed}")
-    print(f"expert success: {kept} kept / {attempts} attempted "
-          f"= {100 * success:.1f}%")
+    print(f"expert success: {kept} kept / {attempts} attempted = {100 * success:.1f}%; failed: "
+          + (", ".join(f"{r} x{n}" for r, n in failures.most_common()) or "none"))
     header = (f"{'size':>5} {'workers':>7} {'records':>7} {'seconds':>8} {'records/s':>9} "
               f"{'ratio vs 1w':>11} {'bytes/record':>12} {'image B/rec':>11} {'raw image B':>11} "
               f"{'same data':>9}")
     print(header)
     figures: dict[str, Any] = {"expert_success_static_clear" if args.task == "static"
                                and args.weather == "clear" else f"expert_success_{args.task}":
-                               success, "expert_attempts": attempts}
+                               success, "expert_attempts": attempts,
+                               "expert_failures": dict(failures)}
     for row in rows:
         base = next(r for r in rows if r["size"] == row["size"] and r["workers"] == 1)
         ratio = row["records_per_s"] / base["records_per_s"]

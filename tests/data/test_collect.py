@@ -10,6 +10,7 @@ from typer.testing import CliRunner
 
 from causalnav.cli.main import app
 from causalnav.data.collect import CollectConfig, collect
+from causalnav.data.info import dataset_summary
 from causalnav.data.manifest import episode_seed
 from causalnav.data.reader import open_dataset
 from causalnav.errors import ConfigError
@@ -37,6 +38,11 @@ def test_first_kept_attempt_fills_each_slot(tmp_path: Path) -> None:
         seeds = [episode_seed(0, e.slot, j) for j in range(e.attempt + 1)]
         assert all(s % 4 == 0 for s in seeds[:-1]) and seeds[-1] % 4 != 0
         assert e.seed == seeds[-1] and ds.attrs(e.slot)["episode_seed"] == e.seed
+        assert e.failures == ("collision",) * e.attempt
+    summary = dataset_summary(ds.root, labels=False)
+    retries = sum(e.attempt for e in ds.entries)
+    assert retries > 0 and summary["failures"] == {"collision": retries}
+    assert summary["kept_fraction"] == 5 / (5 + retries)
 
 
 def test_workers_do_not_change_the_dataset(tmp_path: Path) -> None:

@@ -192,7 +192,8 @@ def fly_slot(job: SlotJob) -> SlotResult:
         reasons.append(str(result.reason))
         if result.episode is not None:
             entry = write_episode_group(Path(job.root), job.slot, result.episode, seed=ep_seed,
-                                        attempt=attempt, split=job.split)
+                                        attempt=attempt, split=job.split,
+                                        failures=tuple(reasons[:-1]))
             return SlotResult(job.slot, entry, tuple(reasons), result.episode.image_size,
                               time.perf_counter() - start)
     return SlotResult(job.slot, None, tuple(reasons), None, time.perf_counter() - start)

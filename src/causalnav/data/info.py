@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +29,8 @@ def dataset_summary(path: str | os.PathLike[str], verify: Verify = "quick",
 
     Keys: ``path``, ``config``, ``code_version``, ``requested``, ``episodes`` (readable),
     ``skipped`` (name -> reason), ``records``, ``attempts`` (attempts flown for the stored
-    episodes: sum of attempt + 1), ``kept_fraction`` (episodes / attempts), ``image_size``,
+    episodes: sum of attempt + 1), ``kept_fraction`` (episodes / attempts), ``failures``
+    (abort reason -> count over the failed attempts), ``image_size``,
     ``splits`` ({split: {episodes, records}}), ``length`` ({min, mean, max} records),
     ``duration_s`` (total, at the control rate), ``bytes_on_disk``, ``bytes_per_record`` (episode
     groups / records), ``image_bytes_per_record``, and with ``labels``: ``label_mean`` (3,) and
@@ -51,6 +53,7 @@ def dataset_summary(path: str | os.PathLike[str], verify: Verify = "quick",
         "records": records,
         "attempts": attempts,
         "kept_fraction": len(entries) / attempts if attempts else None,
+        "failures": dict(Counter(r for e in entries for r in e.failures).most_common()),
         "image_size": list(ds.manifest.image_size) if ds.manifest.image_size else None,
         "splits": {
             s: {"episodes": len(ds.split(s)), "records": sum(e.length for e in ds.split(s))}
@@ -94,7 +97,8 @@ def print_summary(summary: dict[str, Any]) -> None:
         ("code version", summary["code_version"]),
         ("episodes", f"{summary['episodes']} of {summary['requested']} requested"
          + (f", {len(summary['skipped'])} corrupt skipped" if summary["skipped"] else "")),
-        ("attempts", f"{summary['attempts']} (kept {_pct(summary['kept_fraction'])})"),
+        ("attempts", f"{summary['attempts']} (kept {_pct(summary['kept_fraction'])})"
+         + "".join(f", {r} x{n}" for r, n in summary["failures"].items())),
         ("records", f"{summary['records']} ({summary['duration_s']:.0f} s of flight)"),
         ("image size", f"{size[0]}x{size[1]}" if size else "-"),
         ("length (records)", "min {min}, mean {mean:.1f}, max {max}".format(**summary["length"])),

@@ -48,7 +48,8 @@ class EpisodeEntry:
     ``slot``: index 0..requested-1; ``name``: group name under ``episodes/`` (zero-padded slot);
     ``seed``: the episode seed it was flown with; ``attempt``: which attempt filled the slot;
     ``length``: records T; ``split``: ``"train"`` or ``"val"``; ``checksum``: ``"sha256:<hex>"``
-    over all arrays (see :func:`causalnav.data.store.episode_checksum`).
+    over all arrays (see :func:`causalnav.data.store.episode_checksum`); ``failures``: the abort
+    reasons of the attempts before the kept one (``"collision"``, ``"timeout"``, ...).
     """
 
     slot: int
@@ -58,10 +59,13 @@ class EpisodeEntry:
     length: int
     split: str
     checksum: str
+    failures: tuple[str, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able form."""
-        return asdict(self)
+        d = asdict(self)
+        d["failures"] = list(self.failures)
+        return d
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> EpisodeEntry:
@@ -71,6 +75,7 @@ class EpisodeEntry:
                 slot=int(d["slot"]), name=str(d["name"]), seed=int(d["seed"]),
                 attempt=int(d["attempt"]), length=int(d["length"]), split=str(d["split"]),
                 checksum=str(d["checksum"]),
+                failures=tuple(str(r) for r in d.get("failures", ())),
             )
         except (KeyError, TypeError, ValueError) as err:
             raise DataError(f"manifest episode entry {d!r} is malformed ({err})") from err

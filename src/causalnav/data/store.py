@@ -105,7 +105,8 @@ def _init_store(root: Path) -> None:
 
 
 def write_episode_group(
-    root: Path, slot: int, episode: Episode, *, seed: int, attempt: int, split: str
+    root: Path, slot: int, episode: Episode, *, seed: int, attempt: int, split: str,
+    failures: tuple[str, ...] = (),
 ) -> EpisodeEntry:
     """Validate ``episode`` and write it atomically as ``root/episodes/<slot>``; return its entry.
 
@@ -124,7 +125,7 @@ def write_episode_group(
     checksum = episode_checksum(episode.arrays)
     meta = {
         "slot": slot, "seed": int(seed), "attempt": int(attempt), "length": episode.length,
-        "split": split, "checksum": checksum,
+        "split": split, "checksum": checksum, "failures": list(failures),
         "arrays": {n: [ARRAY_SPECS[n][0].str, list(episode.arrays[n].shape)] for n in ARRAY_NAMES},
     }
     attrs = {"code_version": code_version(), **episode.attrs, EPISODE_META: meta}
@@ -153,7 +154,7 @@ def write_episode_group(
         pass
     return EpisodeEntry(
         slot=slot, name=name, seed=int(seed), attempt=int(attempt), length=episode.length,
-        split=split, checksum=checksum,
+        split=split, checksum=checksum, failures=tuple(failures),
     )
 
 
@@ -321,12 +322,14 @@ class DatasetWriter:
                 "all images in one dataset have one size: use another --out for another size"
             )
 
-    def write(self, slot: int, episode: Episode, *, seed: int, attempt: int) -> EpisodeEntry:
+    def write(self, slot: int, episode: Episode, *, seed: int, attempt: int,
+              failures: tuple[str, ...] = ()) -> EpisodeEntry:
         """Write ``episode`` into ``slot`` (atomically) and record it in the manifest."""
         self._check_slot(slot)
         self.check_image_size(episode)
         entry = write_episode_group(
-            self.root, slot, episode, seed=seed, attempt=attempt, split=self.split_of(slot)
+            self.root, slot, episode, seed=seed, attempt=attempt, split=self.split_of(slot),
+            failures=failures,
         )
         self.record(entry, episode.image_size)
         return entry
