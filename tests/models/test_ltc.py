@@ -223,3 +223,13 @@ def test_ode_rhs_is_the_field_the_fused_solver_integrates() -> None:
         # semi-implicit Euler: (v1 - v) / step = rhs + O(step)
         assert ((v1 - v) / step - rhs).abs().max() < 50 * step
     assert rhs.abs().max() > 0.1
+
+
+def test_state_dict_of_another_wiring_is_refused() -> None:
+    from causalnav.models import build_model
+
+    other = build_model("ncp", 64, wiring_seed=1)
+    policy = build_model("ncp", 64)
+    with pytest.raises(ConfigError, match="wiring"):
+        policy.load_state_dict(other.state_dict())
+    policy.load_state_dict(build_model("ncp", 64).state_dict())  # same wiring loads

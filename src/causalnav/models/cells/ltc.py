@@ -123,6 +123,21 @@ class LTCCell(Cell):
         self.register_buffer("sen_src", torch.as_tensor(ssrc, dtype=torch.int64), persistent=False)
         self.register_buffer("sen_dst", torch.as_tensor(sdst, dtype=torch.int64), persistent=False)
 
+    def _load_from_state_dict(self, state_dict: dict[str, Any], prefix: str, *args: Any) -> None:
+        # The synapse index lists come from the wiring, not from the state dict: refuse a state
+        # dict whose masks (another wiring seed or shape) would disagree with them.
+        for mask in ("sensory_sparsity_mask", "sparsity_mask"):
+            theirs = state_dict.get(prefix + mask)
+            mine = getattr(self, mask)
+            if theirs is not None and (
+                theirs.shape != mine.shape or not torch.equal(theirs.to(mine), mine)
+            ):
+                raise ConfigError(
+                    f"the state dict's {mask} differs from this LTC's wiring; build the model "
+                    f"with the wiring settings (seed, neuron counts, fan-outs) it was saved with"
+                )
+        super()._load_from_state_dict(state_dict, prefix, *args)
+
     # -- parameters ---------------------------------------------------------------------------
     def _positive(self, p: torch.Tensor) -> torch.Tensor:
         return nn.functional.softplus(p) if self.implicit_param_constraints else p
