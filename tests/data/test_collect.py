@@ -82,7 +82,7 @@ def test_bad_configs_name_the_value(tmp_path: Path) -> None:
         _config(tmp_path, episodes=0)
     assert _config(tmp_path, weather="heavy-rain").weather == "HeavyRain-v0"
     with pytest.raises(ConfigError, match="unknown task 'swim'"):
-        collect(CollectConfig(task="swim", out=tmp_path / "t", progress=False))
+        CollectConfig(task="swim", out=tmp_path / "t", progress=False)
 
 
 def test_ray_address_without_ray_is_a_clear_error(tmp_path: Path,

@@ -132,6 +132,13 @@ class CollectConfig:
         object.__setattr__(self, "weather", _resolve_weather(self.weather))
         if ":" not in self.pilot:
             raise ConfigError(f"pilot={self.pilot!r}; give 'module:function'")
+        if self.pilot == DEFAULT_PILOT:
+            from causalnav.sim.tasks import task_names
+
+            if self.task not in task_names():
+                raise ConfigError(
+                    f"unknown task {self.task!r}; known tasks: {', '.join(task_names())}"
+                )
 
     def resolved_expert(self) -> Any:
         """``expert``, or ``ExpertConfig()`` when it is ``None`` and the default pilot flies."""
@@ -248,14 +255,11 @@ def _failure(config: CollectConfig, result: SlotResult) -> ConfigError:
 def collect(config: CollectConfig) -> Path:
     """Fill every slot of the dataset at ``config.out`` (resuming what is there); return the folder.
 
-    Raises ``ConfigError`` when the folder holds a dataset made with another config, when the
-    task is unknown, or when a slot gets no kept episode in ``max_attempts`` attempts.
+    Raises ``ConfigError`` when the folder holds a dataset made with another config or when a
+    slot gets no kept episode in ``max_attempts`` attempts.
     """
     from causalnav.data.progress import CollectProgress
-    from causalnav.sim.tasks import task_names
 
-    if config.pilot == DEFAULT_PILOT and config.task not in task_names():
-        raise ConfigError(f"unknown task {config.task!r}; known tasks: {', '.join(task_names())}")
     expert = config.resolved_expert()
     writer = DatasetWriter(config.out, config.dataset_config(), requested_episodes=config.episodes,
                            val_fraction=config.val_fraction, split_seed=config.seed)
