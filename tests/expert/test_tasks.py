@@ -12,7 +12,13 @@ import pytest
 import causalnav
 import causalnav.sim.registry  # noqa: F401  (env ids)
 from causalnav.expert.planner import plan_path
-from causalnav.expert.tasks import ChaseTask, HikingTask, OcclusionTask, StaticTask
+from causalnav.expert.tasks import (
+    ChaseTask,
+    HikingTask,
+    OcclusionConfig,
+    OcclusionTask,
+    StaticTask,
+)
 from causalnav.expert.tasks.base import in_frustum
 from causalnav.expert.voxel_map import VoxelMap
 from causalnav.sim.tasks import make_task, task_names
@@ -75,8 +81,8 @@ def test_occlusion_target_starts_hidden(env: gym.Env) -> None:
     for seed in range(4):
         task = OcclusionTask()
         u = reset_with(env, task, seed)
-        if task.failure is not None:
-            assert task.failure == "no-occluded-target"
+        assert task.failure is None
+        if task.occlusion != "start-hidden":
             continue
         cam = u.data.cam_xpos[u.camera.camera.fixedcamid]
         seg = cam + np.linspace(0, 1, 400)[:, None] * (task.target - cam)
@@ -84,6 +90,20 @@ def test_occlusion_target_starts_hidden(env: gym.Env) -> None:
         assert task.info()["occluded_at_start"]
         hidden += 1
     assert hidden >= 2
+
+
+def test_occlusion_fallback_hides_the_target_for_a_while(env: gym.Env) -> None:
+    task = OcclusionTask(OcclusionConfig(hide_window=(0.5, 1.0)))
+    u = reset_with(env, task, 0)
+    task.occlusion = "hidden-window"  # as when nothing in view can hide the target
+    seen = []
+    for _ in range(30):
+        env.step(np.array([0.0, 0.0, 0.0, u.yaw], np.float32))
+        seen.append(bool(np.isfinite(u.marker_positions()[0]).all()))
+    assert seen[:9] == [True] * 9  # t = 0.05 .. 0.45 s
+    assert seen[10:19] == [False] * 9  # t = 0.55 .. 0.95 s
+    assert all(seen[21:])
+    assert np.all(task.goal == task.target)  # the expert still knows where it is
 
 
 def test_chase_path_from_random_walk(env: gym.Env) -> None:

@@ -6,7 +6,7 @@ from __future__ import annotations
 from causalnav.expert.tasks.base import MapConfig, NavTask
 from causalnav.expert.tasks.chase import ChaseConfig, ChaseTask
 from causalnav.expert.tasks.hiking import HikingConfig, HikingTask
-from causalnav.expert.tasks.occlusion import OcclusionTask
+from causalnav.expert.tasks.occlusion import OcclusionConfig, OcclusionTask
 from causalnav.expert.tasks.static import StaticConfig, StaticTask
 
 __all__ = [
@@ -16,6 +16,7 @@ __all__ = [
     "HikingTask",
     "MapConfig",
     "NavTask",
+    "OcclusionConfig",
     "OcclusionTask",
     "StaticConfig",
     "StaticTask",

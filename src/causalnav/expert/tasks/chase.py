@@ -33,7 +33,8 @@ class ChaseConfig:
         attempts: random walks tried before the placement fails (paper: never more than 10).
         momentum: how strongly each step keeps the previous direction (von Mises-like
             concentration on the cosine between successive steps, >= 0).
-        height: heights above the ground the walk may use, (low, high) m.
+        height: heights above the ground the walk may use, (low, high) m (voxel centres 2-3 m
+            with 1 m voxels: below most crowns, above the inflated undergrowth).
         knot_every: every n-th voxel of the walk becomes a spline knot (more of them when
             that spline clips an occupied voxel).
         lookahead: distance of the cube ahead of the drone's nearest path point, m.
@@ -45,7 +46,7 @@ class ChaseConfig:
     min_voxels: int = 20
     attempts: int = 10
     momentum: float = 4.0
-    height: tuple[float, float] = (1.5, 4.5)
+    height: tuple[float, float] = (1.5, 3.4)
     knot_every: int = 3
     lookahead: float = 3.0
     success_radius: float = 1.5
