@@ -28,6 +28,9 @@ from causalnav.data.collect import CollectConfig, collect
 from causalnav.data.info import dataset_summary
 from causalnav.data.reader import open_dataset
 
+#: Abort reasons of ``fly_expert_episode`` that mean the task could not be set up (no flight).
+PLACEMENT_FAILURES = ("no-target", "no-occluded-target", "no-path", "no-blazes")
+
 
 def _run(task: str, world: str, weather: str, episodes: int, seed: int, size: int,
          workers: int, out: Path) -> dict[str, Any]:
@@ -73,10 +76,16 @@ def main() -> None:
             kept, attempts = kept + extra["episodes"], attempts + extra["attempts"]
             failures.update(extra["failures"])
     success = kept / attempts
+    # attempts whose task found no target/route to place never took off
+    placed = attempts - sum(n for r, n in failures.items() if r in PLACEMENT_FAILURES)
+    flight_success = kept / placed if placed else None
     print(f"collection: task={args.task} world={args.world} weather={args.weather} "
           f"episodes={args.episodes} seed={args.seed}")
     print(f"expert success: {kept} kept / {attempts} attempted = {100 * success:.1f}%; failed: "
           + (", ".join(f"{r} x{n}" for r, n in failures.most_common()) or "none"))
+    if flight_success is not None:
+        print(f"flight success (placement failures left out): {kept} / {placed} "
+              f"= {100 * flight_success:.1f}%")
     header = (f"{'size':>5} {'workers':>7} {'records':>7} {'seconds':>8} {'records/s':>9} "
               f"{'ratio vs 1w':>11} {'bytes/record':>12} {'image B/rec':>11} {'raw image B':>11} "
               f"{'same data':>9}")
@@ -84,7 +93,8 @@ def main() -> None:
     figures: dict[str, Any] = {"expert_success_static_clear" if args.task == "static"
                                and args.weather == "clear" else f"expert_success_{args.task}":
                                success, "expert_attempts": attempts,
-                               "expert_failures": dict(failures)}
+                               "expert_failures": dict(failures),
+                               "expert_flight_success": flight_success}
     for row in rows:
         base = next(r for r in rows if r["size"] == row["size"] and r["workers"] == 1)
         ratio = row["records_per_s"] / base["records_per_s"]
