@@ -3,14 +3,16 @@
 For each image size, the same dataset (same seed, same slots) is collected with 1 worker (the
 baseline) and with 2 workers; the table shows records/s and the 2-worker speed-up as a ratio
 against the 1-worker run of the same size in this run, and checks the two datasets are equal.
-Expert success = slots kept / attempts flown (every attempt before the kept one failed).
+Expert success = slots kept / attempts flown (every attempt before the kept one failed); the
+flight success leaves out attempts whose task could not even be placed (``no-target``, ...).
 
     python benchmarks/collect_throughput.py                 # 128 and 256 px, 4 episodes
     python benchmarks/collect_throughput.py --episodes 8 --sizes 64 128 --json
 
 With ``--json`` the last line is one JSON object: ``expert_success_static_clear`` (a fraction),
-``records_per_s_1w``, ``records_per_s_2w``, ``bytes_per_record`` (at the first size), and the
-same figures per size (``records_per_s_1w_256``, ...).
+``records_per_s_1w``, ``records_per_s_2w``, ``bytes_per_record`` (at the first size), the same
+figures per size (``records_per_s_1w_256``, ``speedup_2w_256``, ...), ``expert_attempts``,
+``expert_failures`` (reason -> count) and ``expert_flight_success``.
 """
 
 from __future__ import annotations
