@@ -38,6 +38,9 @@ class ChaseConfig:
         knot_every: every n-th voxel of the walk becomes a spline knot (more of them when
             that spline clips an occupied voxel).
         lookahead: distance of the cube ahead of the drone's nearest path point, m.
+        clearance: walk voxels are at least this many voxels from any lidar voxel horizontally
+            (vertically: the map's inflation), so that obstacles seen later rarely land on the
+            fixed path; the spline is checked with the map's own inflation.
         success_radius: the task succeeds when the drone is this close to the path's end, m.
         map: the lidar voxel cache the walk is checked against.
     """
@@ -49,6 +52,7 @@ class ChaseConfig:
     height: tuple[float, float] = (1.5, 3.4)
     knot_every: int = 3
     lookahead: float = 3.0
+    clearance: int = 2
     success_radius: float = 1.5
     map: MapConfig = field(default_factory=MapConfig)
 
@@ -56,8 +60,20 @@ class ChaseConfig:
         check_range(self, "length")
         check_range(self, "height")
         check_positive(self, "min_voxels", "attempts", "knot_every", "lookahead", "success_radius")
+        if isinstance(self.clearance, bool) or not isinstance(self.clearance, int) or self.clearance < 0:
+            raise ConfigError(f"ChaseConfig.clearance={self.clearance!r} must be an integer >= 0 (voxels)")
         if self.momentum < 0:
             raise ConfigError(f"ChaseConfig.momentum={self.momentum!r} must be >= 0")
+
+
+def _clear(vmap: VoxelMap, cells: NDArray[np.float64], clearance: int) -> NDArray[np.bool_]:
+    """Which voxel centres ``(M, 3)`` have no lidar voxel within ``clearance`` voxels
+    horizontally and within the map's inflation vertically, ``(M,)`` bool."""
+    extra = max(0, clearance - vmap.inflation)
+    r = np.arange(-extra, extra + 1, dtype=np.float64) * vmap.voxel_size
+    ring = np.stack(np.meshgrid(r, r, [0.0], indexing="ij"), axis=-1).reshape(-1, 3)
+    pts = (cells[:, None, :] + ring[None]).reshape(-1, 3)
+    return ~vmap.occupied(pts).reshape(cells.shape[0], ring.shape[0]).any(axis=1)
 
 
 def random_walk(
@@ -68,11 +84,13 @@ def random_walk(
     rng: np.random.Generator,
     config: ChaseConfig,
     bounds: tuple[float, float, float, float],
+    clearance: int | None = None,
 ) -> NDArray[np.float64] | None:
     """A walk with momentum over free, unvisited voxels from the drone's voxel, first stepping
     along ``heading`` (rad), until its polyline reaches ``length`` m. Returns the voxel centres
     ``(P, 3)`` m, or None when it gets stuck before ``config.min_voxels`` voxels and the
-    shortest allowed length."""
+    shortest allowed length. ``clearance`` overrides ``config.clearance``."""
+    clear = config.clearance if clearance is None else clearance
     vs = vmap.voxel_size
     cur = np.rint(start / vs) * vs
     cur[2] = np.clip(cur[2], config.height[0], config.height[1])
@@ -90,7 +108,7 @@ def random_walk(
         keys = np.rint(nxt / vs).astype(int)
         ok &= np.array([tuple(k) not in visited for k in keys])
         if ok.any():
-            ok[ok] = ~vmap.occupied(nxt[ok])
+            ok[ok] = _clear(vmap, nxt[ok], clear)
         if not ok.any():
             long_enough = len(walk) >= config.min_voxels and travelled >= config.length[0]
             return np.array(walk) if long_enough else None
@@ -110,7 +128,8 @@ def random_walk(
 class ChaseTask(NavTask):
     """The cube rides the pure-pursuit look-ahead point (``lookahead`` m ahead of the drone's
     nearest point) of a 20-30 m spline from a random walk with momentum over free, unvisited
-    voxels of the initial lidar map; the path is fixed for the episode (:attr:`route`). Success:
+    voxels of the initial lidar map (the first attempt starts along the camera's heading, later
+    ones turn ever wider); the path is fixed for the episode (:attr:`route`). Success:
     the drone within ``success_radius`` of the path's end. Phase is always 0."""
 
     name = "chase"
@@ -125,7 +144,12 @@ class ChaseTask(NavTask):
         start = np.asarray(env.position, dtype=np.float64)
         for attempt in range(1, cfg.attempts + 1):
             length = float(rng.uniform(*cfg.length))
-            walk = random_walk(self.vmap, start, float(env.yaw), length, rng, cfg, env.world.bounds)
+            # first along the camera's heading, then ever wider to the sides; the later half of
+            # the attempts with only the map's inflation as clearance
+            heading = float(env.yaw) + (attempt > 1) * float(rng.uniform(-1, 1)) * min(np.pi, 0.4 * attempt)
+            clearance = cfg.clearance if attempt <= cfg.attempts // 2 else self.vmap.inflation
+            walk = random_walk(self.vmap, start, heading, length, rng, cfg, env.world.bounds,
+                               clearance)
             if walk is None:
                 continue
             path = self.fit(start, walk)
