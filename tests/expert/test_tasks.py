@@ -117,7 +117,8 @@ def test_chase_path_from_random_walk(env: gym.Env) -> None:
     assert not u.world.occupied(task.route.samples, margin=0.2).any()
     np.testing.assert_allclose(task.route.samples[0], u.position, atol=1e-6)
     cube = u.marker_positions()[0]
-    assert np.linalg.norm(cube - u.position) == pytest.approx(cfg.lookahead, abs=0.5)
+    # the look-ahead point is 3 m of path ahead: at most 3 m away in a straight line
+    assert 0.5 * cfg.lookahead < np.linalg.norm(cube - u.position) <= cfg.lookahead + 1e-6
     assert in_frustum(u, cube[None], margin=0.0)[0]
 
 
