@@ -161,6 +161,17 @@ class NavTask:
         return np.asarray(env.marker_positions(), dtype=np.float64)
 
 
+def clear_of_lidar(vmap: VoxelMap, cells: NDArray[np.float64], clearance: int) -> NDArray[np.bool_]:
+    """Which voxel centres ``(M, 3)`` m have no lidar voxel within ``clearance`` voxels
+    horizontally and within the map's inflation vertically, ``(M,)`` bool."""
+    cells = np.asarray(cells, dtype=np.float64).reshape(-1, 3)
+    extra = max(0, clearance - vmap.inflation)
+    r = np.arange(-extra, extra + 1, dtype=np.float64) * vmap.voxel_size
+    ring = np.stack(np.meshgrid(r, r, [0.0], indexing="ij"), axis=-1).reshape(-1, 3)
+    pts = (cells[:, None, :] + ring[None]).reshape(-1, 3)
+    return ~vmap.occupied(pts).reshape(cells.shape[0], ring.shape[0]).any(axis=1)
+
+
 def sample_view_candidates(
     env: Any,
     rng: np.random.Generator,

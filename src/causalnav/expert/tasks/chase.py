@@ -12,7 +12,13 @@ from numpy.typing import NDArray
 from causalnav.errors import ConfigError
 from causalnav.expert.pursuit import PurePursuit, PursuitConfig
 from causalnav.expert.spline import SplinePath
-from causalnav.expert.tasks.base import MapConfig, NavTask, check_positive, check_range
+from causalnav.expert.tasks.base import (
+    MapConfig,
+    NavTask,
+    check_positive,
+    check_range,
+    clear_of_lidar,
+)
 from causalnav.expert.voxel_map import VoxelMap
 from causalnav.sim.tasks import register_task
 
@@ -66,16 +72,6 @@ class ChaseConfig:
             raise ConfigError(f"ChaseConfig.momentum={self.momentum!r} must be >= 0")
 
 
-def _clear(vmap: VoxelMap, cells: NDArray[np.float64], clearance: int) -> NDArray[np.bool_]:
-    """Which voxel centres ``(M, 3)`` have no lidar voxel within ``clearance`` voxels
-    horizontally and within the map's inflation vertically, ``(M,)`` bool."""
-    extra = max(0, clearance - vmap.inflation)
-    r = np.arange(-extra, extra + 1, dtype=np.float64) * vmap.voxel_size
-    ring = np.stack(np.meshgrid(r, r, [0.0], indexing="ij"), axis=-1).reshape(-1, 3)
-    pts = (cells[:, None, :] + ring[None]).reshape(-1, 3)
-    return ~vmap.occupied(pts).reshape(cells.shape[0], ring.shape[0]).any(axis=1)
-
-
 def random_walk(
     vmap: VoxelMap,
     start: NDArray[np.float64],
@@ -108,7 +104,7 @@ def random_walk(
         keys = np.rint(nxt / vs).astype(int)
         ok &= np.array([tuple(k) not in visited for k in keys])
         if ok.any():
-            ok[ok] = _clear(vmap, nxt[ok], clear)
+            ok[ok] = clear_of_lidar(vmap, nxt[ok], clear)
         if not ok.any():
             long_enough = len(walk) >= config.min_voxels and travelled >= config.length[0]
             return np.array(walk) if long_enough else None

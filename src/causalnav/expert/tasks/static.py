@@ -9,12 +9,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from causalnav.errors import ConfigError
 from causalnav.expert.tasks.base import (
     MapConfig,
     NavTask,
     camera_view,
     check_positive,
     check_range,
+    clear_of_lidar,
     in_frustum,
     sample_view_candidates,
 )
@@ -37,6 +39,10 @@ class StaticConfig:
         frustum_margin: the target projects at least this fraction of the image side inside
             the image edges at the start.
         candidates: random voxels tried per placement.
+        clearance: the target voxel is at least this many voxels from any lidar voxel
+            horizontally (vertically: the map's inflation), so it rarely turns out occupied.
+        near_fallback: when no candidate is found from ``distance[0]`` on (a wall close in
+            front), candidates from this distance on are tried, m.
         map: the lidar voxel cache used for placement (and by the expert).
     """
 
@@ -45,12 +51,16 @@ class StaticConfig:
     success_radius: float = 1.5
     frustum_margin: float = 0.15
     candidates: int = 600
+    clearance: int = 2
+    near_fallback: float = 3.0
     map: MapConfig = field(default_factory=MapConfig)
 
     def __post_init__(self) -> None:
         check_range(self, "distance")
         check_range(self, "height")
-        check_positive(self, "success_radius", "candidates")
+        check_positive(self, "success_radius", "candidates", "near_fallback")
+        if isinstance(self.clearance, bool) or not isinstance(self.clearance, int) or self.clearance < 0:
+            raise ConfigError(f"{type(self).__name__}.clearance={self.clearance!r} must be an integer >= 0")
 
 
 def visible_free_targets(
@@ -58,11 +68,21 @@ def visible_free_targets(
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """Random free voxels ``(N, 3)`` m in front of the drone (in the camera frustum, free in
     the inflated map) and whether each has a clear line of sight from the camera ``(N,)``."""
-    cand = sample_view_candidates(env, rng, config.candidates, config.distance, config.height, vmap)
-    cand = cand[~vmap.occupied(cand)]
+    cand = np.empty((0, 3))
+    for lo in (config.distance[0], min(config.distance[0], config.near_fallback)):
+        cand = sample_view_candidates(env, rng, config.candidates, (lo, config.distance[1]),
+                                      config.height, vmap)
+        cand = cand[clear_of_lidar(vmap, cand, config.clearance)]
+        if cand.shape[0]:
+            break
     cand = cand[in_frustum(env, cand, config.frustum_margin)]
     cam, _ = camera_view(env)
-    sight = np.array([vmap.segment_free(cam, c, inflation=0) for c in cand], dtype=bool)
+    # the line of sight starts a voxel out from the camera: a wall right beside the drone may
+    # share the camera's voxel without hiding anything in front
+    ahead = cand - cam
+    start = cam + ahead / np.maximum(np.linalg.norm(ahead, axis=1, keepdims=True), 1e-9) * vmap.voxel_size
+    sight = np.array([vmap.segment_free(a, c, inflation=0) for a, c in zip(start, cand, strict=True)],
+                     dtype=bool)
     return cand, sight
 
 
