@@ -34,6 +34,7 @@ def _partial_has_chunks(root: Path) -> bool:
     return partial.is_dir() and any(p.is_file() and "/c/" in p.as_posix() for p in partial.rglob("*"))
 
 
+@pytest.mark.filterwarnings("ignore:.*was written by causalnav.*:UserWarning")
 def test_killed_writer_leaves_only_complete_episodes(tmp_path: Path) -> None:
     root = tmp_path / "ds"
     script = tmp_path / "writer.py"

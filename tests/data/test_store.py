@@ -158,6 +158,7 @@ def test_writer_reopen_adopts_unlisted_groups_and_sets_aside_corrupt(tmp_path: P
     (root / "manifest.json").write_text(json.dumps(manifest))
     assert [e.slot for e in open_dataset(root).entries] == [0]  # readers see listed ones only
     (root / ".partial" / "000005-1-x" / "image").mkdir(parents=True)  # a killed write
+    (root / "manifest.json.tmp4242").write_text("{ half a manifest")  # a killed manifest update
     _chunk_files(root, "000002", "image")[0].unlink()
     config = {"task": "static", "world": "synthetic", "weather": "Clear-v0",
               "image_size": 16, "seed": 0, "length": 40}
@@ -165,6 +166,7 @@ def test_writer_reopen_adopts_unlisted_groups_and_sets_aside_corrupt(tmp_path: P
         writer = DatasetWriter(root, config, requested_episodes=3, val_fraction=0.34)
     assert writer.finished_slots == {0, 1}
     assert not (root / ".partial").exists()
+    assert not (root / "manifest.json.tmp4242").exists()
     assert any((root / ".corrupt").iterdir())
     assert sorted(read_manifest(root).episodes or {}) == [0, 1]
     # finishing the dataset gives the same manifest as an uninterrupted run

@@ -264,8 +264,11 @@ class DatasetWriter:
             )
 
     def _reconcile(self) -> None:
-        """Drop ``.partial`` leftovers, adopt complete groups the manifest misses, set aside bad ones."""
+        """Drop ``.partial`` and manifest-tmp leftovers, adopt complete groups the manifest misses,
+        set aside bad ones."""
         shutil.rmtree(self.root / PARTIAL_DIR, ignore_errors=True)
+        for stale in self.root.glob(manifest_path(self.root).name + ".tmp*"):
+            stale.unlink(missing_ok=True)
         episodes_dir = self.root / EPISODES_GROUP
         on_disk = sorted(p for p in episodes_dir.iterdir() if p.is_dir()) if episodes_dir.is_dir() else []
         assert self.manifest.episodes is not None
