@@ -83,6 +83,10 @@ def test_bad_configs_name_the_value(tmp_path: Path) -> None:
     assert _config(tmp_path, weather="heavy-rain").weather == "HeavyRain-v0"
     with pytest.raises(ConfigError, match="unknown task 'swim'"):
         CollectConfig(task="swim", out=tmp_path / "t", progress=False)
+    with pytest.raises(ConfigError, match=r"unknown ExpertConfig field\(s\) \['sped'\]"):
+        CollectConfig(expert={"sped": 3.0}, out=tmp_path / "t")
+    fast = CollectConfig(expert={"speed": 3.0}, out=tmp_path / "t")
+    assert fast.dataset_config()["expert"]["speed"] == 3.0
 
 
 def test_ray_address_without_ray_is_a_clear_error(tmp_path: Path,

@@ -89,8 +89,8 @@ class CollectConfig:
     ``seed``: dataset seed (episode seeds derive from it); ``image_size``: square image side, px;
     ``weather``: weather id or alias (``clear``, ``fog``, ...); ``out``: dataset folder;
     ``workers``: parallel processes; ``max_attempts``: attempts per slot before giving up;
-    ``val_fraction``: share of episodes in the validation split; ``expert``: ``ExpertConfig``
-    (``None``: its defaults); ``ray_address``: run on a Ray cluster instead of local processes
+    ``val_fraction``: share of episodes in the validation split; ``expert``: ``ExpertConfig`` or
+    its dict (``None``: its defaults); ``ray_address``: run on a Ray cluster instead of local processes
     (all nodes must see ``out``); ``progress``: show a progress bar; ``pilot``: the expert
     function as ``module:function``.
     """
@@ -139,11 +139,19 @@ class CollectConfig:
                 raise ConfigError(
                     f"unknown task {self.task!r}; known tasks: {', '.join(task_names())}"
                 )
+            self.resolved_expert()  # a bad expert dict fails here, naming the field
 
     def resolved_expert(self) -> Any:
-        """``expert``, or ``ExpertConfig()`` when it is ``None`` and the default pilot flies."""
-        if self.expert is None and self.pilot == DEFAULT_PILOT:
+        """``expert`` for the pilot: ``ExpertConfig()`` when ``None`` and a dict turned into an
+        ``ExpertConfig`` (``ExpertConfig.from_dict``) when the default pilot flies."""
+        if self.pilot != DEFAULT_PILOT:
+            return self.expert
+        if self.expert is None:
             return _default_expert()
+        if isinstance(self.expert, dict):
+            from causalnav.expert.pilot import ExpertConfig
+
+            return ExpertConfig.from_dict(self.expert)
         return self.expert
 
     def dataset_config(self) -> dict[str, Any]:
