@@ -186,32 +186,29 @@ class ExpertPilot:
         if task.route is not None:
             self.pursuit.set_path(task.route, env.position)
 
-    def _plan(self, pos: NDArray[np.float64], step: int, retry: bool = True) -> str | None:
+    def _plan(self, pos: NDArray[np.float64], step: int) -> str | None:
         """Re-plan to the task's goal; return an abort reason or None."""
         goal = self.task.goal
         assert goal is not None
-        if self.vmap.occupied(np.asarray(goal)[None])[0] and self.task.retarget(pos):
-            goal = self.task.goal  # the inflated map closed in on it: the task may move it
-            assert goal is not None
+        radius = self.task.goal_radius
         self.last_plan = step
         self.goal = np.array(goal, dtype=np.float64)
         self.stats["plans"] += 1
         res = None
         if self.task.keep_visible:
-            res = plan_path(self.vmap, pos, goal, self.cfg.planner, visibility=self.visibility)
+            res = plan_path(self.vmap, pos, goal, self.cfg.planner, visibility=self.visibility,
+                            goal_radius=radius)
         if res is None or (res.path is None and res.reason != TARGET_OCCUPIED):
-            res = plan_path(self.vmap, pos, goal, self.cfg.planner)
+            res = plan_path(self.vmap, pos, goal, self.cfg.planner, goal_radius=radius)
         if res.path is None and res.reason != TARGET_OCCUPIED:  # a wider, longer search
             self.stats["expansions"] += res.expansions
-            res = plan_path(self.vmap, pos, goal, self._wide)
+            res = plan_path(self.vmap, pos, goal, self._wide, goal_radius=radius)
         self.stats["expansions"] += res.expansions
         if res.path is not None:
             if not self._keep_current(pos, res.path.length, goal):
                 self.pursuit.set_path(res.path, pos)
             self.plan_failures = 0
             return None
-        if res.reason == TARGET_OCCUPIED and retry and self.task.retarget(pos):
-            return self._plan(pos, step, retry=False)
         self.plan_failures += 1
         self.stats["plan_failures"] += 1
         if res.reason == TARGET_OCCUPIED or self.pursuit.path is None:

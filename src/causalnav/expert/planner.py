@@ -11,7 +11,9 @@ The voxel path is shortened by string pulling (keeping segments that stay in fre
 interpolated by a cubic spline over arc length, and the spline is checked against the same map;
 if it clips an occupied voxel, the planner falls back to the spline through every voxel of the
 path, then to the straight segments between them (which are free by construction). So a
-returned path never passes through an occupied voxel, except inside the start and goal voxels.
+returned path never passes through an occupied voxel, except inside the start and goal voxels
+(and, when the inflation has closed in on the drone, the lidar-free voxels next to it that let it
+out).
 """
 
 from __future__ import annotations
@@ -47,6 +49,8 @@ class PlannerConfig:
         goal_tolerance: when the goal's voxel is occupied in the inflated map (but holds no
             lidar point), the search also ends at a free voxel whose centre is within this
             distance of the goal (m); the path then ends at that voxel's centre.
+        escape_radius: when the start's voxel is occupied in the inflated map, the voxels
+            within this many voxels of it that hold no lidar point count as free.
     """
 
     max_expansions: int = 6000
@@ -57,6 +61,7 @@ class PlannerConfig:
     z_margin: float = 4.0
     resolution: float = 0.1
     goal_tolerance: float = 1.45
+    escape_radius: int = 2
 
     def __post_init__(self) -> None:
         if self.max_expansions < 1:
@@ -71,6 +76,8 @@ class PlannerConfig:
             raise ConfigError(f"z_min={self.z_min} must be below z_max={self.z_max} (m)")
         if self.resolution <= 0:
             raise ConfigError(f"resolution={self.resolution} must be > 0 m")
+        if isinstance(self.escape_radius, bool) or not isinstance(self.escape_radius, int) or self.escape_radius < 0:
+            raise ConfigError(f"escape_radius={self.escape_radius!r} must be an integer >= 0 (voxels)")
         if self.goal_tolerance < 0:
             raise ConfigError(f"goal_tolerance={self.goal_tolerance} must be >= 0 m")
 
@@ -164,17 +171,20 @@ def plan_path(
     goal: ArrayLike,
     config: PlannerConfig | None = None,
     visibility: Visibility | None = None,
+    goal_radius: float | None = None,
 ) -> PlanResult:
     """Plan from ``start (3,)`` to ``goal (3,)`` (world frame, m) through free voxels of ``vmap``.
 
     Returns ``PlanResult(reason="target-occupied")`` when a lidar voxel holds the goal, and
-    ``"unreachable"`` when the search exhausts the box or ``max_expansions``.
+    ``"unreachable"`` when the search exhausts the box or ``max_expansions``. With
+    ``goal_radius`` (m) the goal may lie on an obstacle (a marker on a surface): the search ends
+    at the first free voxel whose centre is within ``goal_radius`` of it, and the path ends there.
     """
     cfg = config or PlannerConfig()
     p0 = np.asarray(start, dtype=np.float64).reshape(3)
     p1 = np.asarray(goal, dtype=np.float64).reshape(3)
     empty = np.empty((0, 3))
-    if vmap.occupied(p1[None], inflation=0)[0]:
+    if goal_radius is None and vmap.occupied(p1[None], inflation=0)[0]:
         return PlanResult(None, TARGET_OCCUPIED, 0, empty)
     lo = np.minimum(p0, p1) - cfg.margin
     hi = np.maximum(p0, p1) + cfg.margin
@@ -186,12 +196,25 @@ def plan_path(
     g1 = np.clip(box.grid.index_of(p1[None])[0], 1, box.shape - 2)
     s_flat, t_flat = int(box.flat(g0)), int(box.flat(g1))
     goal_blocked = not box.free[t_flat]
+    if not box.free[s_flat]:  # the inflation closed in on the drone: let it out through
+        _free_escape(box, g0, cfg.escape_radius)  # the voxels around it with no lidar point
     box.free[s_flat] = True
-    box.free[t_flat] = True
     goal_grid = p1 / vs - box.grid.origin
-    goal_cells = {t_flat}
-    if goal_blocked:
-        goal_cells |= _goal_region(box, g1, goal_grid, cfg.goal_tolerance / vs)
+    if goal_radius is not None:
+        goal_cells = _goal_region(box, g1, goal_grid, goal_radius / vs)
+        if goal_blocked:
+            goal_cells.discard(t_flat)
+        if not goal_cells:  # the inflation closed the goal in: use voxels free of lidar points
+            goal_cells = _goal_region(box, g1, goal_grid, goal_radius / vs, box.raw.reshape(-1))
+            goal_cells.discard(t_flat)
+            box.free[list(goal_cells)] = True
+        if not goal_cells:
+            return PlanResult(None, UNREACHABLE, 0, empty)
+    else:
+        box.free[t_flat] = True
+        goal_cells = {t_flat}
+        if goal_blocked:
+            goal_cells |= _goal_region(box, g1, goal_grid, cfg.goal_tolerance / vs)
     visible = _visibility_mask(box, goal_grid, visibility, vs) if visibility else None
 
     n_cells = box.free.shape[0]
@@ -230,7 +253,7 @@ def plan_path(
             counter += 1
     if not found:
         return PlanResult(None, UNREACHABLE, expansions, empty)
-    if cur != t_flat:  # stopped at a free voxel next to the goal: end the path there
+    if cur != t_flat or goal_radius is not None:  # stopped at a free voxel near the goal
         p1 = box.grid.center_of(box.unflat(np.array([cur]))[0:1])[0]
         t_flat = cur
     chain = [t_flat]
@@ -241,11 +264,27 @@ def plan_path(
     return PlanResult(path, "ok", expansions, box.grid.center_of(cells))
 
 
+def _free_escape(box: _Box, g0: NDArray[np.int64], radius: int) -> None:
+    """Mark the cells within ``radius`` voxels (Chebyshev) of the start that hold no lidar
+    point as free (inside the box's blocked border)."""
+    rng = np.arange(-radius, radius + 1)
+    offs = np.stack(np.meshgrid(rng, rng, rng, indexing="ij"), axis=-1).reshape(-1, 3)
+    cells = g0 + offs
+    cells = cells[np.all((cells >= 1) & (cells < box.shape - 1), axis=1)]
+    flat = box.flat(cells)
+    box.free[flat[~box.raw.reshape(-1)[flat]]] = True
+
+
 def _goal_region(
-    box: _Box, g1: NDArray[np.int64], goal_grid: NDArray[np.float64], radius: float
+    box: _Box,
+    g1: NDArray[np.int64],
+    goal_grid: NDArray[np.float64],
+    radius: float,
+    occupied: NDArray[np.bool_] | None = None,
 ) -> set[int]:
     """Flat cells that end the search: the goal's cell and the free cells within ``radius``
-    voxels of the goal point."""
+    voxels of the goal point, free in the box or, given ``occupied`` (flat bool), not in it
+    (the caller drops the goal's cell when it is not free)."""
     r = int(np.ceil(radius))
     rng = np.arange(-r, r + 1)
     offs = np.stack(np.meshgrid(rng, rng, rng, indexing="ij"), axis=-1).reshape(-1, 3)
@@ -253,7 +292,8 @@ def _goal_region(
     cells = cells[np.all((cells >= 1) & (cells < box.shape - 1), axis=1)]
     near = np.linalg.norm(cells - goal_grid, axis=1) <= radius
     flat = box.flat(cells[near])
-    out = {int(c) for c in flat[box.free[flat]]}
+    free = box.free[flat] if occupied is None else ~occupied[flat]
+    out = {int(c) for c in flat[free]}
     out.add(int(box.flat(g1)))
     return out
 

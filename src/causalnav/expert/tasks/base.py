@@ -107,6 +107,8 @@ class NavTask:
         self.goal: NDArray[np.float64] | None = None  # where the expert plans to, (3,) m
         self.face: NDArray[np.float64] | None = None  # what the camera faces, (3,) m
         self.route: SplinePath | None = None  # a fixed path (chase), else None
+        #: plan to any free voxel within this distance (m) of the goal (a marker on a surface)
+        self.goal_radius: float | None = None
         self.n_phases = 1
         self.scan: NDArray[np.float64] = np.empty((0, 3))  # the initial lidar sweep, (M, 3) m
 
@@ -150,11 +152,6 @@ class NavTask:
 
     def progress(self, env: Any) -> float:  # pragma: no cover - abstract
         raise NotImplementedError
-
-    def retarget(self, position: NDArray[np.float64]) -> bool:
-        """Called by the expert when its goal lies on a lidar voxel: pick another goal for the
-        same marker and return True, or return False (the run is then aborted). Default: False."""
-        return False
 
     def marker_positions(self, env: Any) -> NDArray[np.float64]:
         """All marker positions ``(K, 3)`` m, NaN rows for hidden ones."""

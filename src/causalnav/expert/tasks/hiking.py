@@ -37,9 +37,8 @@ class HikingConfig:
             (the paper takes the nearest; a random order varies the episodes).
         max_tests: candidates tested per blaze (each test plans a path on the initial map).
         surface_offset: the blaze sits this far in front of the surface, towards the lidar, m.
-        approach_offset: the expert flies to the free voxel (within reach of the blaze)
-            nearest to a point this far out from the blaze, towards the drone, m.
-        reach_radius: a blaze counts as reached within this distance of the drone, m.
+        reach_radius: a blaze counts as reached within this distance of the drone, m; the
+            expert plans to a free voxel within ``reach_radius - 0.6`` m of it.
         map: the lidar voxel cache the blazes are placed from.
     """
 
@@ -49,14 +48,14 @@ class HikingConfig:
     choices: int = 8
     max_tests: int = 20
     surface_offset: float = 0.3
-    approach_offset: float = 2.0
     reach_radius: float = 3.0
     map: MapConfig = field(default_factory=MapConfig)
 
     def __post_init__(self) -> None:
         check_range(self, "height")
-        check_positive(self, "n_markers", "min_separation", "choices", "max_tests", "reach_radius",
-                       "approach_offset")
+        check_positive(self, "n_markers", "min_separation", "choices", "max_tests")
+        if not self.reach_radius > 1.0:
+            raise ConfigError(f"HikingConfig.reach_radius={self.reach_radius!r} must exceed 1 m")
         if self.surface_offset < 0:
             raise ConfigError(f"HikingConfig.surface_offset={self.surface_offset!r} must be >= 0 m")
 
@@ -123,8 +122,9 @@ def choose_blazes(
 class HikingTask(NavTask):
     """Blazes (red cubes, markers 1..n) on obstacle surfaces seen by the initial lidar sweep;
     the drone reaches each in turn. ``phase`` = index of the blaze being flown to; success when
-    the last is reached. :attr:`goal` is a free voxel within reach of the current blaze (its
-    "stop"); a candidate blaze is accepted only when the initial map has a path to its stop."""
+    the last is reached. :attr:`goal` is the current blaze, to be reached within
+    :attr:`goal_radius`; a candidate blaze is accepted only when the initial map has a path to
+    it from the previous one's stop (the path's end)."""
 
     name = "hiking"
 
@@ -133,6 +133,7 @@ class HikingTask(NavTask):
         self.blazes: NDArray[np.float64] = np.empty((0, 3))
         self.stops: NDArray[np.float64] = np.empty((0, 3))
         self.heights: tuple[float, float] = self.config.height
+        self.goal_radius = self.config.reach_radius - 0.6
 
     def place(self, env: Any, rng: np.random.Generator) -> None:
         cfg: HikingConfig = self.config
@@ -152,60 +153,15 @@ class HikingTask(NavTask):
         self.n_phases = len(self.blazes)
         for i, b in enumerate(self.blazes):
             env.set_marker(FIRST_BLAZE + i, b)
-        self.face = self.blazes[0]
-        self.goal = self.stops[0]
+        self.face = self.goal = self.blazes[0]
 
     def _reachable_stop(
         self, blaze: NDArray[np.float64], previous: NDArray[np.float64]
     ) -> NDArray[np.float64] | None:
-        """The stop for ``blaze`` when the initial map has a path to it from ``previous``."""
-        stop = self.stop_near(blaze, previous, inflations=(None,))
-        if stop is None:
-            return None
-        res = plan_path(self.vmap, previous, stop, _CHECK_PLANNER)
-        return stop if res.reason == "ok" else None
-
-    def stop_near(
-        self,
-        blaze: NDArray[np.float64],
-        position: NDArray[np.float64],
-        inflations: tuple[int | None, ...] = (None, 0),
-    ) -> NDArray[np.float64] | None:
-        """A free voxel centre (3,) m from which ``blaze`` counts as reached: within
-        ``reach_radius - 0.75`` m of it, free in the inflated map (then, by ``inflations``, in
-        the lidar voxels alone), nearest to the point ``approach_offset`` m out from the blaze
-        towards ``position``. None when there is no such voxel."""
-        cfg: HikingConfig = self.config
-        b = np.asarray(blaze, dtype=np.float64)
-        out = np.asarray(position, dtype=np.float64) - b
-        out[2] = 0.0
-        out /= max(float(np.linalg.norm(out)), 1e-9)
-        prefer = b + cfg.approach_offset * out
-        vs = self.vmap.voxel_size
-        r = int(np.ceil(cfg.reach_radius / vs))
-        g = np.arange(-r, r + 1)
-        offs = np.stack(np.meshgrid(g, g, g, indexing="ij"), axis=-1).reshape(-1, 3)
-        cells = (np.rint(b / vs) + offs) * vs
-        cells = cells[np.linalg.norm(cells - b, axis=1) <= cfg.reach_radius - 0.75]
-        dist = np.linalg.norm(cells - prefer, axis=1)
-        cells = cells[np.lexsort((cells[:, 2], cells[:, 1], cells[:, 0], dist))]
-        for inflation in inflations:
-            free = ~self.vmap.occupied(cells, inflation)
-            if free.any():
-                return cells[int(np.argmax(free))]
-        return None
-
-    def _aim(self, position: NDArray[np.float64]) -> None:
-        self.face = self.blazes[self.phase]
-        stop = self.stop_near(self.blazes[self.phase], position)
-        self.goal = stop if stop is not None else self.stops[self.phase]
-
-    def retarget(self, position: NDArray[np.float64]) -> bool:
-        """Move the goal to another free voxel within reach of the current blaze (the map
-        grew and closed in on the old one); True when it moved."""
-        old = self.goal
-        self._aim(np.asarray(position, dtype=np.float64))
-        return old is None or not np.array_equal(old, self.goal)
+        """Where a path on the initial map from ``previous`` reaches ``blaze`` (within
+        :attr:`goal_radius`), or None when there is none."""
+        res = plan_path(self.vmap, previous, blaze, _CHECK_PLANNER, goal_radius=self.goal_radius)
+        return None if res.path is None else res.path.end
 
     def progress(self, env: Any) -> float:
         pos = np.asarray(env.position, dtype=np.float64)
@@ -215,7 +171,7 @@ class HikingTask(NavTask):
             self.success = True
         else:
             self.phase += 1
-            self._aim(pos)
+            self.face = self.goal = self.blazes[self.phase]
         return 1.0
 
     def info(self) -> dict[str, Any]:
