@@ -134,3 +134,34 @@ def test_planner_config_validation() -> None:
         PlannerConfig(z_min=5.0, z_max=2.0)
     with pytest.raises(ConfigError, match="speed"):
         PursuitConfig(speed=0.0)
+
+
+def test_goal_radius_reaches_a_marker_on_a_wall() -> None:
+    vm = VoxelMap(inflation=1)
+    yy, zz = np.meshgrid(np.arange(-5.0, 5.5, 0.5), np.arange(0.0, 8.0, 0.5))
+    vm.insert(np.stack([np.full(yy.size, 10.0), yy.ravel(), zz.ravel()], -1))
+    marker = np.array([10.0, 0.0, 3.0])  # on the wall's surface: an occupied voxel
+    start = np.array([0.0, 0.0, 3.0])
+    assert plan_path(vm, start, marker).reason == "target-occupied"
+    res = plan_path(vm, start, marker, goal_radius=2.4)
+    assert res.reason == "ok" and res.path is not None
+    assert np.linalg.norm(res.path.end - marker) <= 2.4
+    assert not vm.occupied(res.path.end[None])[0]
+    assert_path_free(vm, res.path, start, res.path.end)
+
+
+def test_escape_when_inflation_closes_in_on_the_start() -> None:
+    vm = VoxelMap(inflation=1)
+    start = np.array([0.0, 0.0, 3.0])
+    # lidar voxels 1 m around the start on every side but +x: all neighbours inflated
+    ring = [[dx, dy, dz] for dx in (-1, 0) for dy in (-1, 0, 1) for dz in (-1, 0, 1)
+            if (dx, dy, dz) != (0, 0, 0) and (dx == -1 or dy != 0 or dz != 0)]
+    vm.insert(start + 1.0 * np.array(ring, dtype=float))
+    goal = np.array([8.0, 0.0, 3.0])
+    assert vm.occupied((start + np.array([1.0, 0, 0]))[None])[0]  # even the open side is inflated
+    stuck = plan_path(vm, start, goal, PlannerConfig(escape_radius=0))
+    assert stuck.reason == "unreachable"
+    res = plan_path(vm, start, goal)
+    assert res.reason == "ok" and res.path is not None
+    # it leaves through voxels that hold no lidar point
+    assert not vm.occupied(res.path.samples, inflation=0).any()
