@@ -28,6 +28,7 @@ from causalnav.expert.planner import TARGET_OCCUPIED, PlannerConfig, Visibility,
 from causalnav.expert.pursuit import PurePursuit, PursuitConfig
 from causalnav.expert.tasks.base import NavTask
 
+CONTROL_RATE = 20.0  # Hz, the env's control (and recording) rate
 OK = "ok"
 COLLISION = "collision"
 TIMEOUT = "timeout"
@@ -53,6 +54,8 @@ class ExpertConfig:
             vertical field of view (static task).
         switch_margin: a re-planned path replaces the current one (still free, same goal)
             only when it is shorter by more than this fraction (hysteresis against dithering).
+        max_accel: the commanded velocity changes by at most this much per second, m/s^2
+            (smoother flight and labels; None: no limit). Hovering when blocked is immediate.
         planner: search settings.
     """
 
@@ -65,6 +68,7 @@ class ExpertConfig:
     check_ahead: float = 6.0
     frustum_margin_deg: float = 10.0
     switch_margin: float = 0.15
+    max_accel: float | None = 3.0
     planner: PlannerConfig = field(default_factory=PlannerConfig)
 
     def __post_init__(self) -> None:
@@ -76,6 +80,8 @@ class ExpertConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ConfigError(f"ExpertConfig.{name}={value!r} must be an integer >= 1")
+        if self.max_accel is not None and not self.max_accel > 0:
+            raise ConfigError(f"ExpertConfig.max_accel={self.max_accel!r} must be > 0 m/s^2 or None")
         if not self.switch_margin >= 0:
             raise ConfigError(f"ExpertConfig.switch_margin={self.switch_margin!r} must be >= 0")
         if not 0 <= self.frustum_margin_deg < 45:
@@ -180,6 +186,7 @@ class ExpertPilot:
         self.plan_failures = 0
         self.goal: NDArray[np.float64] | None = None
         self._path_goal: NDArray[np.float64] | None = None
+        self.last_command = np.zeros(3)
         self.stats = {"plans": 0, "plan_failures": 0, "expansions": 0, "hover_steps": 0}
         p = config.planner
         self._wide = dataclasses.replace(p, margin=2 * p.margin, max_expansions=3 * p.max_expansions)
@@ -276,11 +283,24 @@ class ExpertPilot:
             hover = blocked and self.plan_failures > 0
         if hover:
             self.stats["hover_steps"] += 1
+            self.last_command = np.zeros(3)  # stop at once (safety), not rate-limited
             yaw = _yaw_towards(pos, task.face, float(env.yaw))
             return np.array([0.0, 0.0, 0.0, yaw]), None
         _, vel = self.pursuit.step(pos)
+        vel = self._limit_accel(vel)
         yaw = _yaw_towards(pos, task.face, float(env.yaw))
         return np.array([vel[0], vel[1], vel[2], yaw], dtype=np.float64), None
+
+    def _limit_accel(self, vel: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Change the commanded velocity by at most ``max_accel * 50 ms`` per step."""
+        if self.cfg.max_accel is not None:
+            dv = vel - self.last_command
+            lim = self.cfg.max_accel / CONTROL_RATE
+            n = float(np.linalg.norm(dv))
+            if n > lim:
+                vel = self.last_command + dv * (lim / n)
+        self.last_command = np.asarray(vel, dtype=np.float64).copy()
+        return vel
 
 
 def fly_expert_episode(
