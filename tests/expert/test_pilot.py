@@ -95,6 +95,16 @@ def test_hiking_expert_visits_markers_in_turn() -> None:
     assert task.phase == 0  # the caller's task object is copied, not mutated
 
 
+def test_static_expert_in_the_neighborhood_under_fog() -> None:
+    res = fly_expert_episode("causalnav/Neighborhood-v0", "static", 1000, image_size=SIZE,
+                             weather="Fog-v0")
+    assert res.reason == "ok", res
+    ep = res.episode
+    assert ep.attrs["weather"] == "Fog-v0" and ep.attrs["world"]["kind"] == "neighborhood"
+    assert not ep["collision"].any()
+    assert np.linalg.norm(ep["position"][-1] - ep["target"][-1]) < 1.5 + 0.15
+
+
 def test_unknown_task_and_bad_config() -> None:
     with pytest.raises(ConfigError, match="unknown task"):
         fly_expert_episode(FOREST, "nope", 0, image_size=SIZE)
