@@ -108,6 +108,8 @@ def test_static_expert_in_the_neighborhood_under_fog() -> None:
 def test_unknown_task_and_bad_config() -> None:
     with pytest.raises(ConfigError, match="unknown task"):
         fly_expert_episode(FOREST, "nope", 0, image_size=SIZE)
+    with pytest.raises(ConfigError, match="causalnav/Forest-v0"):
+        fly_expert_episode("causalnav/Moon-v0", "static", 0, image_size=SIZE)
     with pytest.raises(ConfigError, match="speed"):
         ExpertConfig(speed=-1.0)
     with pytest.raises(ConfigError, match="replan_every"):

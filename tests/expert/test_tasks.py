@@ -147,3 +147,8 @@ def test_planner_on_real_lidar_map_avoids_obstacles(env: gym.Env) -> None:
     res = plan_path(task.vmap, u.position, task.target)
     assert res.reason == "ok" and res.path is not None
     assert not u.world.occupied(res.path.samples, margin=0.25).any()
+    vm = task.vmap  # and through the lidar map: no occupied voxel but the start's and the goal's
+    idx = vm.voxel_index(res.path.samples)
+    ends = np.all(idx == vm.voxel_index(u.position[None]), axis=1) | np.all(
+        idx == vm.voxel_index(task.target[None]), axis=1)
+    assert not vm.occupied(res.path.samples[~ends]).any()

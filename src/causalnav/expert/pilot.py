@@ -336,6 +336,10 @@ def fly_expert_episode(
     task_obj = make_task(task) if isinstance(task, str) else copy.deepcopy(task)
     if not isinstance(task_obj, NavTask):
         raise ConfigError(f"task {task!r} is not one of the expert's tasks (causalnav.expert.tasks)")
+    if env_id not in gym.registry:
+        from causalnav.errors import unknown_name
+
+        raise unknown_name("env id", env_id, [k for k in gym.registry if k.startswith("causalnav/")])
     max_steps = round(cfg.timeout_s * CONTROL_RATE_HZ)
     env = gym.make(env_id, weather=weather, intensity=float(weather_intensity),
                    image_size=image_size, task=task_obj, max_episode_steps=max_steps + 1)
