@@ -15,6 +15,7 @@ import json
 import statistics
 import time
 from collections.abc import Callable
+from dataclasses import replace
 
 import gymnasium as gym
 import numpy as np
@@ -159,6 +160,15 @@ def main() -> None:
     def lidar_only() -> None:
         base.lidar_scan()  # type: ignore[attr-defined]
 
+    # the same sweep through MuJoCo's own mj_multiRay (the reference the grid caster is tested against)
+    from causalnav.sim.lidar import Lidar
+
+    grid_lidar = base.lidar  # type: ignore[attr-defined]
+    multiray = Lidar(grid_lidar.model, replace(grid_lidar.config, backend="mujoco"), grid_lidar.exclude_body)
+
+    def lidar_multiray() -> None:
+        multiray.scan(data, 0.0)
+
     turn = [0.0]
 
     def base_step() -> None:  # the unwrapped env: physics + RGB/depth, no weather
@@ -167,7 +177,8 @@ def main() -> None:
 
     fig = alternate({"env": step, "bare": bare_render, "per_geom": step_per_geom, "base": base_step},
                     4 * args.seconds, args.rounds)
-    lid = alternate({"sweep": lidar_sweep, "lidar": lidar_only}, 2 * args.seconds, args.rounds)
+    lid = alternate({"sweep": lidar_sweep, "lidar": lidar_only, "multiray": lidar_multiray},
+                    2 * args.seconds, args.rounds)
     per_geom.close()
     bare.close()
 
@@ -189,6 +200,7 @@ def main() -> None:
         "lidar_sweeps_per_s": lid["sweep"],
         "lidar_only_sweeps_per_s": lid["lidar"],
         "lidar_points_per_sweep": n_points[0],
+        "lidar_mj_multiray_sweeps_per_s": lid["multiray"],
         "rgb_depth_fps_256": r256["rgbd"],
         "rgb_depth_seg_fps_256": r256["rgbds"],
         "base_env_steps_per_s_128_no_weather": physics,
@@ -209,6 +221,7 @@ def main() -> None:
         ("  merged / per-geom", f"{results['merged_vs_per_geom']:.2f} (target >= 2)"),
         ("lidar 16x360 + VoxelMap.insert", f"{results['lidar_sweeps_per_s']:.1f} sweeps/s (target >= 50)"),
         ("  lidar alone", f"{results['lidar_only_sweeps_per_s']:.1f} sweeps/s, {n_points[0]} points"),
+        ("  lidar alone through mj_multiRay", f"{results['lidar_mj_multiray_sweeps_per_s']:.1f} sweeps/s"),
         ("256 px RGB + depth", f"{results['rgb_depth_fps_256']:.1f} fps"),
         ("256 px RGB + depth + segmentation", f"{results['rgb_depth_seg_fps_256']:.1f} fps"),
         ("base env.step 128 px, no weather wrapper", f"{physics:.1f} steps/s"),
