@@ -43,7 +43,7 @@ def test_bad_settings_name_the_value(changes: dict, words: str) -> None:
 def test_round_trip_and_unknown_keys() -> None:
     c = TrainConfig(data="d", model="cnn", stride=3, model_overrides={"units": 8})
     assert TrainConfig.from_dict(c.to_dict()) == c
-    with pytest.raises(ConfigError, match="unknown TrainConfig keys"):
+    with pytest.raises(ConfigError, match=r"unknown TrainConfig field\(s\)"):
         TrainConfig.from_dict({**c.to_dict(), "epochz": 3})
     assert "epochs" not in c.resume_key() and "lr" in c.resume_key()
 

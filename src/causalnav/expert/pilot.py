@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from causalnav.errors import ConfigError
+from causalnav.errors import ConfigError, check_fields
 from causalnav.expert.planner import TARGET_OCCUPIED, PlannerConfig, Visibility, plan_path
 from causalnav.expert.pursuit import PurePursuit, PursuitConfig
 from causalnav.expert.tasks.base import NavTask
@@ -103,16 +103,10 @@ class ExpertConfig:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> ExpertConfig:
         """Inverse of :meth:`to_dict`; unknown keys raise ``ConfigError`` naming them."""
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(d) - known)
-        if unknown:
-            raise ConfigError(f"unknown ExpertConfig field(s) {unknown}; known: {sorted(known)}")
+        check_fields(cls, d)
         kwargs = dict(d)
         if isinstance(kwargs.get("planner"), dict):
-            pk = {f.name for f in dataclasses.fields(PlannerConfig)}
-            bad = sorted(set(kwargs["planner"]) - pk)
-            if bad:
-                raise ConfigError(f"unknown PlannerConfig field(s) {bad}; known: {sorted(pk)}")
+            check_fields(PlannerConfig, kwargs["planner"])
             kwargs["planner"] = PlannerConfig(**kwargs["planner"])
         return cls(**kwargs)
 

@@ -6,7 +6,7 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
-from causalnav.errors import ConfigError
+from causalnav.errors import ConfigError, check_fields
 from causalnav.models.conv_head import conv_output_shape
 from causalnav.models.registry import get_head
 
@@ -67,10 +67,7 @@ class ModelConfig:
             raise ConfigError("model config needs a 'name' (one of the registered models)")
         spec = get_head(data["name"])
         head = data.pop("head", None) or {}
-        allowed = {f.name for f in dataclasses.fields(cls)}
-        unknown = set(data) - allowed
-        if unknown:
-            raise ConfigError(f"unknown model config keys {sorted(unknown)}; allowed: {sorted(allowed)}")
+        check_fields(cls, data)
         return cls(**data, head=make_head_config(spec.config_cls, head, data["name"]))
 
     @classmethod

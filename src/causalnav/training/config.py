@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from causalnav.errors import ConfigError
+from causalnav.errors import ConfigError, check_fields
 
 #: The paper trains at most this many epochs.
 MAX_EPOCHS = 30
@@ -164,10 +164,7 @@ class TrainConfig:
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> TrainConfig:
         """Build from :meth:`to_dict` output; unknown keys raise ``ConfigError``."""
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(d) - names)
-        if unknown:
-            raise ConfigError(f"unknown TrainConfig keys {unknown}; known keys: {sorted(names)}")
+        check_fields(cls, d)
         kwargs = dict(d)
         if "betas" in kwargs:
             kwargs["betas"] = tuple(kwargs["betas"])

@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import math
 import numbers
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from typing import Any
 
-from causalnav.errors import ConfigError, unknown_name
+from causalnav.errors import ConfigError, check_fields, unknown_name
 
 MIN_SIZE = 120.0
 MAX_SIZE = 1000.0
@@ -73,10 +73,7 @@ class WorldSpec:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> WorldSpec:
         """Inverse of :meth:`to_dict`; unknown keys raise ``ConfigError``."""
-        known = {f.name for f in fields(cls)}
-        extra = sorted(set(d) - known)
-        if extra:
-            raise ConfigError(f"unknown WorldSpec field(s) {extra}; known: {sorted(known)}")
+        check_fields(cls, d)
         if "kind" not in d or "seed" not in d:
             raise ConfigError(f"a WorldSpec dict needs 'kind' and 'seed', got keys {sorted(d)}")
         return cls(**d)
