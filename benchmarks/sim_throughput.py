@@ -183,7 +183,7 @@ def main() -> None:
     bare.close()
 
     # 256 px: RGB + depth + segmentation in two passes, on the merged world
-    cam256 = CameraRenderer(model, 256, base.camera.camera.fixedcamid)  # type: ignore[attr-defined]
+    cam256 = CameraRenderer(model, 256, base.camera.camera_id)  # type: ignore[attr-defined]
     r256 = alternate({"rgbd": lambda: cam256.render(data), "rgbds": lambda: cam256.render(data, segmentation=True)},
                      args.seconds, args.rounds)
     cam256.close()

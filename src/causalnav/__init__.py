@@ -11,7 +11,7 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
 
+import causalnav.sim.registry  # noqa: F401  registers causalnav/Forest-v0 and causalnav/Neighborhood-v0
 from causalnav._version import __version__, code_version
 
 __all__ = ["__version__", "code_version"]
-import causalnav.sim.registry  # noqa: F401  registers causalnav/Forest-v0 and causalnav/Neighborhood-v0

@@ -97,7 +97,7 @@ def test_projection_matches_the_simulator_camera() -> None:
             _, _, _, _, info = env.step(np.array([1.0, 0.5, 0.2, 0.7], np.float32))
         u = env.unwrapped
         mujoco.mj_forward(u.model, u.data)  # camera pose of the state reported in info
-        cam = u.camera.camera.fixedcamid
+        cam = u.camera.camera_id
         camera = {"fovy_deg": float(u.model.cam_fovy[cam]),
                   "pos": [float(v) for v in u.model.cam_pos[cam]],
                   "quat": [float(v) for v in u.model.cam_quat[cam]]}

@@ -69,7 +69,7 @@ def test_static_target_in_view_free_and_close(env: gym.Env, seed: int) -> None:
     assert np.linalg.norm(target[:2] - u.position[:2]) < 25.0
     assert in_frustum(u, target[None], margin=0.1)[0]
     assert not u.world.occupied(target[None], margin=0.3)[0]
-    cam = u.data.cam_xpos[u.camera.camera.fixedcamid]
+    cam = u.data.cam_xpos[u.camera.camera_id]
     seg = cam + np.linspace(0, 1, 200)[:, None] * (target - cam)
     assert not u.world.occupied(seg[:-5], margin=0.0).any()  # clear line of sight (truth)
     _, _, info = task.step(u)[0], None, task.info()
@@ -84,7 +84,7 @@ def test_occlusion_target_starts_hidden(env: gym.Env) -> None:
         assert task.failure is None
         if task.occlusion != "start-hidden":
             continue
-        cam = u.data.cam_xpos[u.camera.camera.fixedcamid]
+        cam = u.data.cam_xpos[u.camera.camera_id]
         seg = cam + np.linspace(0, 1, 400)[:, None] * (task.target - cam)
         assert u.world.occupied(seg, margin=0.0).any()  # an obstacle hides it (ground truth)
         assert task.info()["occluded_at_start"]

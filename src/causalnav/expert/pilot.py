@@ -370,7 +370,7 @@ def fly_expert_episode(
         stats = dict(pilot.stats, steps=steps)
         if reason != OK:
             return ExpertResult(None, reason, steps, stats)
-        cam = u.camera.camera.fixedcamid
+        cam = u.camera.camera_id
         attrs = {
             "env_id": env_id,
             "task": task_obj.name,

@@ -64,6 +64,7 @@ class CameraRenderer:
         self.camera = mujoco.MjvCamera()
         self.camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
         self.camera.fixedcamid = camera_id
+        self.camera_id = int(camera_id)  #: MuJoCo id of the camera this renderer draws from
         self.option = mujoco.MjvOption()
         for group in hidden_groups:
             self.option.geomgroup[group] = 0

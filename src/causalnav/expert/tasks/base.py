@@ -70,7 +70,7 @@ def camera_view(env: Any) -> tuple[NDArray[np.float64], float]:
     """Camera position ``(3,)`` m (world) and the half field of view (rad; square image)."""
     cam = env.camera
     data = env.data
-    pos = np.array(data.cam_xpos[cam.camera.fixedcamid], dtype=np.float64)
+    pos = np.array(data.cam_xpos[cam.camera_id], dtype=np.float64)
     k = cam.intrinsics()
     half = math.atan(0.5 * cam.size / k[0, 0])
     return pos, half

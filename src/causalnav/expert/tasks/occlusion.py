@@ -54,7 +54,7 @@ def hidden_in_camera(
     size = depth.shape[0]
     cols = np.clip(np.floor(uv[:, 0]).astype(int), 0, size - 1)
     rows = np.clip(np.floor(uv[:, 1]).astype(int), 0, size - 1)
-    cid = env.camera.camera.fixedcamid
+    cid = env.camera.camera_id
     rot = np.asarray(env.data.cam_xmat[cid]).reshape(3, 3)
     axial = -((pts - env.data.cam_xpos[cid]) @ rot)[:, 2]
     return bool(np.all(depth[rows, cols] < axial - 0.3))
