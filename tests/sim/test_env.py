@@ -170,6 +170,8 @@ def test_registered_id_wraps_weather_and_time_limit() -> None:
     clear = e.unwrapped.render_frame().rgb  # type: ignore[attr-defined]
     assert obs["image"].shape == clear.shape and not np.array_equal(obs["image"], clear)
     assert info["weather"]["name"] == "Fog-v0"
+    _, info = e.reset()  # unseeded: the weather stream follows the env's own episode seed
+    assert info["weather"]["episode_seed"] == info["episode_seed"]
     e.close()
 
 

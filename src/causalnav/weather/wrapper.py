@@ -22,9 +22,10 @@ class WeatherWrapper(gym.ObservationWrapper[dict[str, Any], Any, dict[str, Any]]
     """Replace ``obs["image"]`` (uint8 (H, W, 3)) by the weather applied with ``obs["depth"]`` (metres).
 
     Frame ``i`` of an episode (``i = 0`` for the observation of ``reset``) uses
-    ``frame_rng(episode_seed, i)``, where ``episode_seed`` is the seed given to ``reset``; a
-    reset without a seed continues deterministically from the last seeded reset (or from fresh
-    entropy if there never was one). Depth, state and every other key pass through unchanged.
+    ``frame_rng(episode_seed, i)``, where ``episode_seed`` is the env's own ``info["episode_seed"]``
+    when it reports one (the causalnav envs do), else the seed given to ``reset``; then a reset
+    without a seed continues deterministically from the last seeded reset (or from fresh entropy
+    if there never was one). Depth, state and every other key pass through unchanged.
     ``info["weather"]`` holds ``name``, ``intensity``, ``episode_seed`` and ``step``.
 
     Args:
@@ -72,6 +73,8 @@ class WeatherWrapper(gym.ObservationWrapper[dict[str, Any], Any, dict[str, Any]]
             self._unseeded_resets += 1
             episode_seed = _next_episode_seed(self._base_seed, self._unseeded_resets)
         obs, info = self.env.reset(seed=seed, options=options)
+        if info.get("episode_seed") is not None:  # an env that draws its own episode seed leads
+            episode_seed = int(info["episode_seed"])
         self._episode_seed, self._step = episode_seed, 0
         return self.observation(obs), {**info, "weather": self._info()}
 
