@@ -70,25 +70,28 @@ def test_table_errors(tmp_path: Path) -> None:
         build_validation_table(tmp_path)
 
 
-def test_cli_trains_two_seeds_and_tabulates(blob_dataset: Path, tmp_path: Path) -> None:
+def test_cli_trains_two_models_and_seeds_and_tabulates(blob_dataset: Path, tmp_path: Path) -> None:
     runner = CliRunner()
     out = tmp_path / "runs"
     result = runner.invoke(app, [
-        "train", "--model", "cnn", "--data", str(blob_dataset), "--seed", "0", "--seed", "1",
+        "train", "--model", "cnn", "--model", "lstm", "--data", str(blob_dataset), "--seed", "0", "--seed", "1",
         "--out", str(out), "--epochs", "1", "--window", "16", "--stride", "8",
         "--batch-size", "4", "--limit-batches", "2", "--no-progress", "--in-memory",
     ])
     assert result.exit_code == 0, result.output
     assert "best val loss" in result.output
-    for seed in (0, 1):
-        assert (out / "static-forest" / "cnn" / f"seed{seed}" / "best.ckpt").is_file()
+    for model in ("cnn", "lstm"):
+        for seed in (0, 1):
+            assert (out / "static-forest" / model / f"seed{seed}" / "best.ckpt").is_file()
     result = runner.invoke(app, ["table", "validation", str(out)])
     assert result.exit_code == 0, result.output
-    assert "CNN" in result.output and "(n=2)" in result.output
+    assert "CNN" in result.output and "LSTM" in result.output and "(n=2)" in result.output
     assert (out / "validation.md").is_file() and (out / "validation.csv").is_file()
     with (out / "validation.csv").open() as f:
-        (row,) = list(csv.DictReader(f))
-    assert (row["model"], row["n_seeds"], row["task"], row["world"]) == ("cnn", "2", "static", "forest")
+        rows = {r["model"]: r for r in csv.DictReader(f)}
+    assert sorted(rows) == ["cnn", "lstm"]
+    for row in rows.values():
+        assert (row["n_seeds"], row["task"], row["world"]) == ("2", "static", "forest")
 
 
 def test_cli_errors_are_user_errors(blob_dataset: Path, tmp_path: Path) -> None:

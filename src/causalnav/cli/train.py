@@ -32,7 +32,7 @@ def register(app: typer.Typer) -> None:
     @app.command("train")
     def train_command(
         data: Annotated[Path, typer.Option("--data", "-d", help="Dataset folder (causalnav collect).")],
-        model: Annotated[str, typer.Option("--model", "-m", help="Model name: ncp, lstm, odernn, ctgru, cnn, ...")] = "ncp",
+        model: Annotated[list[str] | None, typer.Option("--model", "-m", help="Model name: ncp, lstm, odernn, ctgru, cnn, ...; repeat for several (default ncp).")] = None,
         seed: Annotated[list[int] | None, typer.Option("--seed", "-s", help="Seed; repeat for several seeds (default 0).")] = None,
         out: Annotated[Path, typer.Option("--out", "-o", help="Runs root; the run goes to OUT/<task>-<world>/<model>/seed<k>.")] = Path("runs"),
         epochs: Annotated[int, typer.Option(help="Epochs (at most 30, the paper's protocol).")] = 30,
@@ -61,13 +61,14 @@ def register(app: typer.Typer) -> None:
         overrides = parse_overrides(set_ or [])
         configs = [
             TrainConfig(
-                model=model, data=str(data), seed=s, epochs=epochs, batch_size=batch_size, lr=lr,
+                model=m, data=str(data), seed=s, epochs=epochs, batch_size=batch_size, lr=lr,
                 window=window, stride=stride, val_stride=val_stride, val_fraction=val_fraction,
                 num_workers=workers, out=str(out), device=device, devices=devices,
                 precision=precision, limit_train_batches=limit_batches,
                 limit_val_batches=limit_val_batches, model_overrides=overrides,
                 threads=threads, in_memory=in_memory, progress_bar=progress,
             )
+            for m in (model or ["ncp"])
             for s in (seed or [0])
         ]
         console = Console()
