@@ -13,18 +13,16 @@ from causalnav.models.cells.ltc import BACKENDS, LTCCell
 from causalnav.models.registry import register_model
 from causalnav.models.runner import Cell
 
-__all__ = ["NCPConfig", "WiredCfCConfig", "WiredCfCHead", "make_wiring"]
+__all__ = ["NCPConfig", "NCPWiringConfig", "WiredCfCConfig", "WiredCfCHead", "make_wiring"]
 
 
 @dataclass(frozen=True)
-class NCPConfig:
-    """The paper's NCP (ncps defaults) and the LTC solver settings.
+class NCPWiringConfig:
+    """The paper's NCP wiring (ncps defaults), shared by the ``ncp`` and ``wired-cfc`` heads.
 
-    Wiring: ``inter_neurons`` 12, ``command_neurons`` 32, ``motor_neurons`` 3 (= outputs),
+    ``inter_neurons`` 12, ``command_neurons`` 32, ``motor_neurons`` 3 (= outputs),
     ``sensory_fanout`` 4, ``inter_fanout`` 4, ``recurrent_command_synapses`` 4, ``motor_fanin``
-    6, ``wiring_seed`` 22222. Solver: ``ode_unfolds`` 6 semi-implicit steps per control step,
-    ``epsilon`` 1e-8, softplus constraints (``implicit_param_constraints``), ``backend`` of the
-    fused recurrence (``auto``: the C++ kernel when it builds, else PyTorch ops).
+    6, ``wiring_seed`` 22222.
     """
 
     inter_neurons: int = 12
@@ -35,13 +33,9 @@ class NCPConfig:
     recurrent_command_synapses: int = 4
     motor_fanin: int = 6
     wiring_seed: int = 22222
-    ode_unfolds: int = 6
-    epsilon: float = 1e-8
-    implicit_param_constraints: bool = True
-    backend: str = "auto"
 
     def __post_init__(self) -> None:
-        for key in ("inter_neurons", "command_neurons", "motor_neurons", "ode_unfolds"):
+        for key in ("inter_neurons", "command_neurons", "motor_neurons"):
             if getattr(self, key) < 1:
                 raise ConfigError(f"ncp {key} must be >= 1, got {getattr(self, key)}")
         if self.sensory_fanout > self.inter_neurons or self.sensory_fanout < 1:
@@ -60,11 +54,43 @@ class NCPConfig:
             raise ConfigError(
                 f"recurrent_command_synapses must be >= 0, got {self.recurrent_command_synapses}"
             )
+
+
+@dataclass(frozen=True)
+class NCPConfig(NCPWiringConfig):
+    """The NCP wiring (:class:`NCPWiringConfig`) and the LTC solver settings.
+
+    Solver: ``ode_unfolds`` 6 semi-implicit steps per control step, ``epsilon`` 1e-8, softplus
+    constraints (``implicit_param_constraints``), ``backend`` of the fused recurrence (``auto``:
+    the C++ kernel when it builds, else PyTorch ops).
+    """
+
+    ode_unfolds: int = 6
+    epsilon: float = 1e-8
+    implicit_param_constraints: bool = True
+    backend: str = "auto"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.ode_unfolds < 1:
+            raise ConfigError(f"ncp ode_unfolds must be >= 1, got {self.ode_unfolds}")
         if self.backend not in BACKENDS:
             raise ConfigError(f"ncp backend must be one of {BACKENDS}, got {self.backend!r}")
 
 
-def make_wiring(config: NCPConfig | WiredCfCConfig) -> NCP:
+@dataclass(frozen=True)
+class WiredCfCConfig(NCPWiringConfig):
+    """CfC neurons (ncps ``WiredCfCCell``) on the same NCP wiring; ``mode`` of the CfC."""
+
+    mode: str = "default"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.mode not in ("default", "pure", "no_gate"):
+            raise ConfigError(f"wired-cfc mode must be default, pure or no_gate, got {self.mode!r}")
+
+
+def make_wiring(config: NCPWiringConfig) -> NCP:
     """A fresh (unbuilt) ``ncps.wirings.NCP`` for these settings."""
     return NCP(
         inter_neurons=config.inter_neurons,
@@ -88,32 +114,6 @@ def build_ncp(config: NCPConfig, in_features: int) -> Cell:
         implicit_param_constraints=config.implicit_param_constraints,
         backend=config.backend,
     )
-
-
-@dataclass(frozen=True)
-class WiredCfCConfig:
-    """CfC neurons (ncps ``WiredCfCCell``) on the same NCP wiring; ``mode`` of the CfC."""
-
-    inter_neurons: int = 12
-    command_neurons: int = 32
-    motor_neurons: int = 3
-    sensory_fanout: int = 4
-    inter_fanout: int = 4
-    recurrent_command_synapses: int = 4
-    motor_fanin: int = 6
-    wiring_seed: int = 22222
-    mode: str = "default"
-
-    def __post_init__(self) -> None:
-        NCPConfig(**{k: getattr(self, k) for k in _WIRING_KEYS})  # same wiring checks
-        if self.mode not in ("default", "pure", "no_gate"):
-            raise ConfigError(f"wired-cfc mode must be default, pure or no_gate, got {self.mode!r}")
-
-
-_WIRING_KEYS = (
-    "inter_neurons", "command_neurons", "motor_neurons", "sensory_fanout", "inter_fanout",
-    "recurrent_command_synapses", "motor_fanin", "wiring_seed",
-)  # fmt: skip
 
 
 class WiredCfCHead(Cell):
