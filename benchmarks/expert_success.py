@@ -24,7 +24,7 @@ ENV_IDS = {"forest": "causalnav/Forest-v0", "neighborhood": "causalnav/Neighborh
 def attempt(args: tuple[str, str, int, int, str]) -> tuple[str, str, int, str, int, float]:
     """One expert episode: (task, world, seed, reason, steps, seconds)."""
     import causalnav  # noqa: F401  (headless rendering before mujoco loads)
-    from causalnav.expert.pilot import fly_expert_episode
+    from causalnav.data.record import fly_expert_episode
 
     task, world, seed, image_size, weather = args
     t0 = time.perf_counter()

@@ -147,7 +147,7 @@ def main() -> None:
     step_per_geom = Hover(per_geom, args.seed)
     n_geom = (int(model.ngeom), int(per_geom.unwrapped.model.ngeom))  # type: ignore[attr-defined]
 
-    from causalnav.expert.voxel_map import VoxelMap
+    from causalnav.planning.voxel_map import VoxelMap
 
     voxels = VoxelMap(voxel_size=1.0, capacity=100_000, inflation=1)
     n_points = [0]

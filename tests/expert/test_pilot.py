@@ -5,17 +5,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from causalnav.data.record import FlightResult, fly_expert_episode
 from causalnav.data.schema import ARRAY_NAMES, Episode
 from causalnav.errors import ConfigError
-from causalnav.expert.pilot import ExpertConfig, ExpertResult, fly_expert_episode
-from causalnav.expert.tasks import HikingConfig, HikingTask
+from causalnav.expert import ExpertConfig
+from causalnav.tasks import HikingConfig, HikingTask
 
 FOREST = "causalnav/Forest-v0"
 SIZE = 32
 
 
 @pytest.fixture(scope="module")
-def static_run() -> ExpertResult:
+def static_run() -> FlightResult:
     return fly_expert_episode(FOREST, "static", 1, image_size=SIZE)
 
 
@@ -33,7 +34,7 @@ def check_episode(ep: Episode, task: str) -> None:
     assert step.max() < 0.05 * 5.0 + 1e-6
 
 
-def test_static_expert_reaches_target(static_run: ExpertResult) -> None:
+def test_static_expert_reaches_target(static_run: FlightResult) -> None:
     assert static_run.reason == "ok", static_run
     ep = static_run.episode
     check_episode(ep, "static")
@@ -52,7 +53,7 @@ def test_static_expert_reaches_target(static_run: ExpertResult) -> None:
     assert ep.attrs["world_seed"] == ep.attrs["world"]["seed"]
 
 
-def test_expert_is_deterministic(static_run: ExpertResult) -> None:
+def test_expert_is_deterministic(static_run: FlightResult) -> None:
     again = fly_expert_episode(FOREST, "static", 1, image_size=SIZE)
     assert again.reason == static_run.reason and again.steps == static_run.steps
     for name in ARRAY_NAMES:

@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 from causalnav.errors import ConfigError
-from causalnav.sim.controller import VelocityController, wrap_angle
-from causalnav.sim.drone import DroneConfig, quaternion_yaw
+from causalnav.geometry import quaternion_yaw, wrap_angle
+from causalnav.sim.controller import VelocityController
+from causalnav.sim.drone import DroneConfig
 from causalnav.sim.scene import Scene
 
 Place = Callable[..., None]

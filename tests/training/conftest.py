@@ -15,8 +15,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from causalnav.data.schema import CONTROL_RATE_HZ, Episode
+from causalnav.data.schema import Episode
 from causalnav.data.store import DatasetWriter
+from causalnav.sim.registry import CONTROL_RATE_HZ
 from causalnav.training import TrainConfig
 
 
@@ -54,7 +55,7 @@ def blob_episode(length: int, image_size: int, seed: int) -> Episode:
         attrs={
             "env_id": "causalnav/Forest-v0", "task": "static", "weather": "Clear-v0",
             "episode_seed": int(seed), "world_seed": int(seed), "image_size": int(image_size),
-            "control_rate_hz": CONTROL_RATE_HZ,
+            "control_rate_hz": float(CONTROL_RATE_HZ),
         },
     )
 

@@ -24,13 +24,21 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from causalnav.data.manifest import EpisodeEntry, episode_seed, validate_split_settings
+from causalnav.data.manifest import (
+    EpisodeEntry,
+    episode_seed,
+    manifest_path,
+    read_manifest,
+    validate_split_settings,
+)
 from causalnav.data.store import DatasetWriter, write_episode_group
-from causalnav.errors import ConfigError
+from causalnav.errors import ConfigError, DataError
 
-#: The expert used unless ``CollectConfig.pilot`` names another ``module:function`` with the
-#: signature of ``causalnav.expert.pilot.fly_expert_episode``.
-DEFAULT_PILOT = "causalnav.expert.pilot:fly_expert_episode"
+#: The expert, recorded through the rollout loop (:func:`causalnav.data.record.fly_expert_episode`),
+#: unless ``CollectConfig.pilot`` names another ``module:function`` with that signature.
+DEFAULT_PILOT = "expert"
+#: What datasets written before the tasks stage store for the same expert (read as "expert").
+LEGACY_DEFAULT_PILOT = "causalnav.expert.pilot:fly_expert_episode"
 MAX_WORKERS = 256
 
 
@@ -52,6 +60,10 @@ def _resolve_weather(name: str) -> str:
 
 
 def _pilot(path: str) -> Callable[..., Any]:
+    if path == DEFAULT_PILOT:
+        from causalnav.data.record import fly_expert_episode
+
+        return fly_expert_episode
     module, _, name = path.partition(":")
     try:
         fn = getattr(importlib.import_module(module), name)
@@ -63,7 +75,7 @@ def _pilot(path: str) -> Callable[..., Any]:
 
 
 def _default_expert() -> Any:
-    from causalnav.expert.pilot import ExpertConfig
+    from causalnav.expert import ExpertConfig
 
     return ExpertConfig()
 
@@ -130,10 +142,12 @@ class CollectConfig:
         object.__setattr__(self, "out", Path(self.out))
         object.__setattr__(self, "env_id", _env_id(self.world))
         object.__setattr__(self, "weather", _resolve_weather(self.weather))
-        if ":" not in self.pilot:
-            raise ConfigError(f"pilot={self.pilot!r}; give 'module:function'")
+        if self.pilot == LEGACY_DEFAULT_PILOT:
+            object.__setattr__(self, "pilot", DEFAULT_PILOT)
+        if self.pilot != DEFAULT_PILOT and ":" not in self.pilot:
+            raise ConfigError(f"pilot={self.pilot!r}; give {DEFAULT_PILOT!r} or 'module:function'")
         if self.pilot == DEFAULT_PILOT:
-            from causalnav.sim.tasks import task_names
+            from causalnav.tasks.protocol import task_names
 
             if self.task not in task_names():
                 raise ConfigError(
@@ -149,7 +163,7 @@ class CollectConfig:
         if self.expert is None:
             return _default_expert()
         if isinstance(self.expert, dict):
-            from causalnav.expert.pilot import ExpertConfig
+            from causalnav.expert import ExpertConfig
 
             return ExpertConfig.from_dict(self.expert)
         return self.expert
@@ -260,6 +274,20 @@ def _failure(config: CollectConfig, result: SlotResult) -> ConfigError:
     )
 
 
+def _stored_config(config: CollectConfig) -> dict[str, Any]:
+    """``config.dataset_config()``, keeping the legacy name of the same expert when the folder
+    already holds a dataset that stores it (so such a dataset resumes)."""
+    wanted = config.dataset_config()
+    if wanted["pilot"] == DEFAULT_PILOT and manifest_path(config.out).is_file():
+        try:
+            stored = read_manifest(config.out).config
+        except DataError:
+            return wanted
+        if stored.get("pilot") == LEGACY_DEFAULT_PILOT:
+            wanted["pilot"] = LEGACY_DEFAULT_PILOT
+    return wanted
+
+
 def collect(config: CollectConfig) -> Path:
     """Fill every slot of the dataset at ``config.out`` (resuming what is there); return the folder.
 
@@ -269,7 +297,7 @@ def collect(config: CollectConfig) -> Path:
     from causalnav.data.progress import CollectProgress
 
     expert = config.resolved_expert()
-    writer = DatasetWriter(config.out, config.dataset_config(), requested_episodes=config.episodes,
+    writer = DatasetWriter(config.out, _stored_config(config), requested_episodes=config.episodes,
                            val_fraction=config.val_fraction, split_seed=config.seed)
     todo = [k for k in range(config.episodes) if k not in writer.finished_slots]
     jobs = [

@@ -89,9 +89,6 @@ KNOWN_ATTRS: tuple[str, ...] = (
     "reason",
 )
 
-#: Control (= recording) rate of the env, Hz.
-CONTROL_RATE_HZ = 20.0
-
 
 @dataclass
 class Episode:

@@ -13,8 +13,9 @@ from typing import Any
 import numpy as np
 
 from causalnav.data.manifest import episode_seed
-from causalnav.data.schema import CONTROL_RATE_HZ, Episode
+from causalnav.data.schema import Episode
 from causalnav.data.store import DatasetWriter
+from causalnav.sim.registry import CONTROL_RATE_HZ
 
 SYNTHETIC_ENV_ID = "causalnav/Synthetic-v0"
 
@@ -77,7 +78,7 @@ def make_synthetic_episode(
             "episode_seed": int(seed),
             "world_seed": int(seed),
             "image_size": int(image_size),
-            "control_rate_hz": CONTROL_RATE_HZ,
+            "control_rate_hz": float(CONTROL_RATE_HZ),
             "camera": {"fovy_deg": 90.0, "pos": [0.1, 0.0, 0.0], "quat": [0.5, 0.5, -0.5, -0.5]},
         },
     )
@@ -106,7 +107,7 @@ def write_synthetic_dataset(
 
 @dataclass(frozen=True)
 class SyntheticResult:
-    """Same fields as ``causalnav.expert.pilot.ExpertResult``."""
+    """Same fields as ``causalnav.data.record.FlightResult``."""
 
     episode: Episode | None
     reason: str

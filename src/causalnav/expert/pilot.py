@@ -1,20 +1,20 @@
-"""The expert pilot: fly one task episode on the lidar map and record it at 20 Hz.
+"""The expert pilot: plans on its own lidar map and flies the task's scenario.
 
-Each control step: a lidar sweep goes into the task's :class:`VoxelMap`; the planner re-plans
-every ``replan_every`` steps (at once when the goal changes or the path ahead turns out blocked);
-pure pursuit turns the spline into a world-frame velocity command; the yaw faces the task's
-current marker. The chase task's path is fixed (the paper's protocol): it is followed, never
-re-planned, and the run is aborted when a lidar voxel lands on it. Only successful runs return an
-:class:`~causalnav.data.schema.Episode`. The expert never reads the world's ground truth.
+It is a :class:`~causalnav.tasks.rollout.Pilot`. At reset it builds its voxel map (with the
+task's map settings) from a first lidar sweep; each control step a new sweep goes into the map;
+the planner re-plans every ``replan_every`` steps (at once when the goal changes or the path
+ahead turns out blocked); pure pursuit turns the spline into a world-frame velocity command; the
+yaw faces the task's current marker. The chase task's path is fixed (the paper's protocol): it is
+followed, never re-planned, and the run is aborted when a lidar voxel lands on it.
 
-Abort reasons (``ExpertResult.reason``): ``"collision"``, ``"timeout"``, ``"target-occupied"``,
-``"unreachable"``, ``"path-occupied"`` (chase), and the task's placement failures
-(``"no-target"``, ``"no-occluded-target"``, ``"no-path"``, ``"no-blazes"``).
+It reads the env's sensors (position, heading, lidar, camera intrinsics) and the task's guidance
+(goal, what to face, route), never the world's ground truth. It gives up with
+:class:`~causalnav.tasks.rollout.PilotAbort` and one of ``"target-occupied"``, ``"unreachable"``
+or ``"path-occupied"`` (chase).
 """
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import math
 from dataclasses import asdict, dataclass, field
@@ -24,15 +24,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from causalnav.errors import ConfigError, check_fields
-from causalnav.expert.planner import TARGET_OCCUPIED, PlannerConfig, Visibility, plan_path
-from causalnav.expert.pursuit import PurePursuit, PursuitConfig
-from causalnav.expert.tasks.base import NavTask
-
-CONTROL_RATE = 20.0  # Hz, the env's control (and recording) rate
-OK = "ok"
-COLLISION = "collision"
-TIMEOUT = "timeout"
-PATH_OCCUPIED = "path-occupied"
+from causalnav.geometry import bearing
+from causalnav.planning.planner import TARGET_OCCUPIED, PlannerConfig, Visibility, plan_path
+from causalnav.planning.pursuit import PurePursuit, PursuitConfig
+from causalnav.planning.voxel_map import MapConfig, VoxelMap
+from causalnav.tasks.rollout import PATH_OCCUPIED, PilotAbort
 
 
 @dataclass(frozen=True)
@@ -111,67 +107,34 @@ class ExpertConfig:
         return cls(**kwargs)
 
 
-@dataclass
-class ExpertResult:
-    """Outcome of :func:`fly_expert_episode`: ``episode`` is None unless ``reason == "ok"``;
-    ``steps`` control steps were flown; ``stats`` counts plans and failures."""
-
-    episode: Any
-    reason: str
-    steps: int
-    stats: dict[str, Any] = field(default_factory=dict)
-
-    @property
-    def kept(self) -> bool:
-        return self.episode is not None
-
-
-class _Recorder:
-    """Collects one record per control step (the state the expert saw and its command)."""
-
-    def __init__(self) -> None:
-        self.rows: dict[str, list[np.ndarray]] = {k: [] for k in (
-            "image", "position", "quaternion", "velocity", "command", "target", "markers",
-            "phase", "collision", "qpos", "qvel", "mocap_pos")}
-
-    def add(self, obs: dict[str, np.ndarray], info: dict[str, Any], env: Any, task: NavTask,
-            command: NDArray[np.float64]) -> None:
-        r = self.rows
-        state = env.sim_state()
-        face = task.face if task.face is not None else np.full(3, np.nan)
-        r["image"].append(np.asarray(obs["image"], dtype=np.uint8).copy())
-        r["position"].append(np.asarray(info["position"], dtype=np.float64))
-        r["quaternion"].append(np.asarray(info["quaternion"], dtype=np.float64))
-        r["velocity"].append(np.asarray(info["velocity"], dtype=np.float64))
-        r["command"].append(np.asarray(command, dtype=np.float32))
-        r["target"].append(np.asarray(face, dtype=np.float64).copy())
-        r["markers"].append(np.asarray(env.marker_positions(), dtype=np.float64))
-        r["phase"].append(np.int16(task.phase))
-        r["collision"].append(np.bool_(info["collision"]))
-        for key in ("qpos", "qvel", "mocap_pos"):
-            r[key].append(np.asarray(state[key], dtype=np.float64))
-
-    def arrays(self) -> dict[str, np.ndarray]:
-        return {k: np.stack(v) for k, v in self.rows.items()}
-
-
-def _yaw_towards(pos: NDArray[np.float64], point: NDArray[np.float64] | None, current: float) -> float:
-    if point is None:
-        return current
-    d = np.asarray(point, dtype=np.float64)[:2] - pos[:2]
-    if float(np.hypot(*d)) < 0.3:
-        return current
-    return math.atan2(float(d[1]), float(d[0]))
-
-
 class ExpertPilot:
-    """The control loop state for one episode (used by :func:`fly_expert_episode`)."""
+    """The expert as a :class:`~causalnav.tasks.rollout.Pilot` (``name = "expert"``).
 
-    def __init__(self, env: Any, task: NavTask, config: ExpertConfig) -> None:
+    ``stats`` counts plans, failed plans, A* expansions and hovering steps of the episode.
+    """
+
+    name = "expert"
+
+    def __init__(self, config: ExpertConfig | dict[str, Any] | None = None) -> None:
+        if isinstance(config, dict):
+            config = ExpertConfig.from_dict(config)
+        if config is not None and not isinstance(config, ExpertConfig):
+            raise ConfigError(f"expert={config!r} must be an ExpertConfig or its dict")
+        self.cfg = config or ExpertConfig()
+        self.stats: dict[str, int] = {}
+
+    def reset(self, env: Any, obs: dict[str, np.ndarray], info: dict[str, Any]) -> None:
+        """Build the map from a first sweep and take the task's guidance (``env.task``)."""
+        task = getattr(env, "task", None)
+        if task is None or not hasattr(task, "goal"):
+            raise ConfigError("the expert flies a task with guidance (goal, face, route): make the env "
+                              "with task='static', 'occlusion', 'chase' or 'hiking'")
+        config = self.cfg
         self.env = env
         self.task = task
-        self.cfg = config
-        self.vmap = task.vmap
+        self.rate = float(env.control_rate_hz)
+        self.vmap: VoxelMap = getattr(task.config, "map", MapConfig()).build()
+        self.vmap.insert(env.lidar_scan())
         fovy = math.degrees(2.0 * math.atan(0.5 * env.camera.size / env.camera.intrinsics()[0, 0]))
         self.visibility = Visibility(vfov_deg=max(5.0, fovy - 2 * config.frustum_margin_deg))
         lookahead = getattr(task.config, "lookahead", None) if task.route is not None else None
@@ -186,6 +149,14 @@ class ExpertPilot:
         self._wide = dataclasses.replace(p, margin=2 * p.margin, max_expansions=3 * p.max_expansions)
         if task.route is not None:
             self.pursuit.set_path(task.route, env.position)
+
+    def act(self, obs: dict[str, np.ndarray], info: dict[str, Any]) -> np.ndarray:
+        """The command ``(vx, vy, vz, yaw)`` for this step; raises ``PilotAbort`` to give up."""
+        action, abort = self.command(int(info["step"]))
+        if abort is not None:
+            raise PilotAbort(abort)
+        assert action is not None
+        return action
 
     def _plan(self, pos: NDArray[np.float64], step: int) -> str | None:
         """Re-plan to the task's goal; return an abort reason or None."""
@@ -278,118 +249,25 @@ class ExpertPilot:
         if hover:
             self.stats["hover_steps"] += 1
             self.last_command = np.zeros(3)  # stop at once (safety), not rate-limited
-            yaw = _yaw_towards(pos, task.face, float(env.yaw))
-            return np.array([0.0, 0.0, 0.0, yaw]), None
+            return np.array([0.0, 0.0, 0.0, self._yaw(pos)]), None
         _, vel = self.pursuit.step(pos)
         vel = self._limit_accel(vel)
-        yaw = _yaw_towards(pos, task.face, float(env.yaw))
-        return np.array([vel[0], vel[1], vel[2], yaw], dtype=np.float64), None
+        return np.array([vel[0], vel[1], vel[2], self._yaw(pos)], dtype=np.float64), None
+
+    def _yaw(self, pos: NDArray[np.float64]) -> float:
+        """The heading command: face the task's marker (keep the heading when there is none or
+        it is right above)."""
+        face = self.task.face
+        yaw = None if face is None else bearing(pos, face)
+        return float(self.env.yaw) if yaw is None else yaw
 
     def _limit_accel(self, vel: NDArray[np.float64]) -> NDArray[np.float64]:
         """Change the commanded velocity by at most ``max_accel * 50 ms`` per step."""
         if self.cfg.max_accel is not None:
             dv = vel - self.last_command
-            lim = self.cfg.max_accel / CONTROL_RATE
+            lim = self.cfg.max_accel / self.rate
             n = float(np.linalg.norm(dv))
             if n > lim:
                 vel = self.last_command + dv * (lim / n)
         self.last_command = np.asarray(vel, dtype=np.float64).copy()
         return vel
-
-
-def fly_expert_episode(
-    env_id: str,
-    task: str | NavTask,
-    seed: int,
-    *,
-    weather: str = "Clear-v0",
-    image_size: int = 128,
-    expert: ExpertConfig | dict[str, Any] | None = None,
-    weather_intensity: float = 1.0,
-) -> ExpertResult:
-    """Fly the expert on ``task`` (a registered name or a task object, copied) in a fresh
-    ``gymnasium.make(env_id, weather=..., image_size=..., task=...)`` env reset with ``seed``.
-
-    Returns :class:`ExpertResult`; its ``episode`` (arrays at 20 Hz, see
-    :mod:`causalnav.data.schema`) is set only when the task succeeded. Deterministic: the same
-    arguments give the same episode, bit for bit. ``expert`` may also be an
-    ``ExpertConfig.to_dict()`` dict; ``weather_intensity`` scales the weather (1 = nominal).
-    """
-    import gymnasium as gym
-
-    import causalnav
-    import causalnav.sim.registry  # registers the env ids with gymnasium
-    from causalnav.data.schema import CONTROL_RATE_HZ, Episode
-    from causalnav.sim.tasks import make_task
-
-    if isinstance(expert, dict):
-        expert = ExpertConfig.from_dict(expert)
-    cfg = expert or ExpertConfig()
-    if not isinstance(cfg, ExpertConfig):
-        raise ConfigError(f"expert={expert!r} must be an ExpertConfig or its dict")
-    task_obj = make_task(task) if isinstance(task, str) else copy.deepcopy(task)
-    if not isinstance(task_obj, NavTask):
-        raise ConfigError(f"task {task!r} is not one of the expert's tasks (causalnav.expert.tasks)")
-    if env_id not in gym.registry:
-        from causalnav.errors import unknown_name
-
-        raise unknown_name("env id", env_id, [k for k in gym.registry if k.startswith("causalnav/")])
-    max_steps = round(cfg.timeout_s * CONTROL_RATE_HZ)
-    env = gym.make(env_id, weather=weather, intensity=float(weather_intensity),
-                   image_size=image_size, task=task_obj, max_episode_steps=max_steps + 1)
-    try:
-        obs, info = env.reset(seed=int(seed))
-        u = env.unwrapped
-        if task_obj.failure is not None:
-            return ExpertResult(None, task_obj.failure, 0, {})
-        pilot = ExpertPilot(u, task_obj, cfg)
-        rec = _Recorder()
-        reason = TIMEOUT
-        steps = 0
-        for step in range(max_steps):
-            action, abort = pilot.command(step)
-            if abort is not None:
-                reason = abort
-                break
-            assert action is not None
-            rec.add(obs, info, u, task_obj, action)
-            obs, _, terminated, truncated, info = env.step(action.astype(np.float32))
-            steps = step + 1
-            if info["collision"]:
-                reason = COLLISION
-                break
-            if task_obj.success:
-                reason = OK
-                break
-            if task_obj.failure is not None:
-                reason = task_obj.failure
-                break
-            if terminated or truncated:
-                reason = TIMEOUT
-                break
-        stats = dict(pilot.stats, steps=steps)
-        if reason != OK:
-            return ExpertResult(None, reason, steps, stats)
-        cam = u.camera.camera_id
-        attrs = {
-            "env_id": env_id,
-            "task": task_obj.name,
-            "weather": weather,
-            "weather_intensity": float(weather_intensity),
-            "episode_seed": int(seed),
-            "world_seed": int(info["world_seed"]),
-            "world": u.world.spec.to_dict(),
-            "image_size": int(image_size),
-            "control_rate_hz": float(CONTROL_RATE_HZ),
-            "task_config": task_obj.to_dict()["config"],
-            "expert": cfg.to_dict(),
-            "camera": {"fovy_deg": float(u.model.cam_fovy[cam]),
-                       "pos": [float(v) for v in u.model.cam_pos[cam]],
-                       "quat": [float(v) for v in u.model.cam_quat[cam]]},
-            "code_version": causalnav.code_version(),
-            "reason": OK,
-            "expert_stats": stats,
-        }
-        return ExpertResult(Episode(rec.arrays(), attrs).validate(), OK, steps, stats)
-    finally:
-        env.close()

@@ -8,7 +8,6 @@ the same state gives the same frame, bit for bit.
 
 from __future__ import annotations
 
-import math
 import sys
 from dataclasses import dataclass
 
@@ -17,6 +16,7 @@ import numpy as np
 from mujoco.gl_context import GLContext  # type: ignore[attr-defined]
 
 from causalnav.errors import ConfigError
+from causalnav.geometry import camera_intrinsics, project
 
 
 def validate_image_size(size: object) -> int:
@@ -137,25 +137,17 @@ class CameraRenderer:
 
     def intrinsics(self) -> np.ndarray:
         """Pinhole matrix K (3, 3) in px for this camera (square pixels, principal point at the centre)."""
-        fovy = math.radians(float(self.model.cam_fovy[self.camera.fixedcamid]))
-        f = 0.5 * self.size / math.tan(0.5 * fovy)
-        c = 0.5 * self.size
-        return np.array([[f, 0.0, c], [0.0, f, c], [0.0, 0.0, 1.0]])
+        return camera_intrinsics(self.size, float(self.model.cam_fovy[self.camera.fixedcamid]))
+
+    def pose(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+        """World position (3,) m and orientation (3, 3) (columns: camera x right, y up, z backward)."""
+        cid = self.camera.fixedcamid
+        return np.array(data.cam_xpos[cid]), np.array(data.cam_xmat[cid]).reshape(3, 3)
 
     def project(self, data: mujoco.MjData, points: np.ndarray) -> np.ndarray:
         """Project world points (N, 3) to pixel coordinates (N, 2) as (column u, row v); NaN behind the camera."""
-        cid = self.camera.fixedcamid
-        pos = data.cam_xpos[cid]
-        rot = data.cam_xmat[cid].reshape(3, 3)  # columns: camera x (right), y (up), z (backward)
-        local = (np.asarray(points, np.float64) - pos) @ rot
-        forward = -local[:, 2]
-        k = self.intrinsics()
-        with np.errstate(divide="ignore", invalid="ignore"):
-            u = k[0, 2] + k[0, 0] * local[:, 0] / forward
-            v = k[1, 2] - k[1, 1] * local[:, 1] / forward
-        uv = np.stack([u, v], axis=1)
-        uv[forward <= 0] = np.nan
-        return uv
+        pos, rot = self.pose(data)
+        return project(points, pos, rot, self.intrinsics())
 
     def close(self) -> None:
         """Free the OpenGL resources (idempotent)."""
@@ -167,6 +159,8 @@ class CameraRenderer:
             self._gl.free()
         self._gl = None
 
-    def __del__(self) -> None:
-        if not sys.is_finalizing():  # at interpreter exit EGL may already be gone
+    def __del__(self, _finalizing: object = sys.is_finalizing) -> None:
+        # At interpreter exit EGL may already be gone, and this module's globals (``sys``) may
+        # already be cleared: the check is bound as a default argument so it survives both.
+        if not _finalizing():  # type: ignore[operator]
             self.close()

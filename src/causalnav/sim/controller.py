@@ -14,12 +14,8 @@ import math
 import mujoco
 import numpy as np
 
+from causalnav.geometry import wrap_angle
 from causalnav.sim.drone import GRAVITY, DroneConfig, DroneHandles
-
-
-def wrap_angle(angle: float) -> float:
-    """Wrap an angle in rad to [-pi, pi)."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
 class VelocityController:

@@ -17,6 +17,7 @@ import mujoco
 import numpy as np
 
 from causalnav.errors import ConfigError
+from causalnav.sim.registry import CONTROL_RATE_HZ
 
 #: Names of the drone's elements in the compiled model.
 DRONE_BODY = "drone"
@@ -75,7 +76,7 @@ class DroneConfig:
     max_tilt_deg: float = 30.0
     max_thrust_to_weight: float = 2.5
     physics_rate_hz: int = 200
-    control_rate_hz: int = 20
+    control_rate_hz: int = CONTROL_RATE_HZ
     velocity_gain: float = 4.0
     attitude_gain: float = 250.0
     rate_gain: float = 30.0
@@ -192,14 +193,3 @@ class DroneHandles:
             qvel_adr=int(joint),
             actuator_ids=acts,  # type: ignore[arg-type]
         )
-
-
-def yaw_quaternion(yaw: float) -> np.ndarray:
-    """Quaternion (w, x, y, z) of a rotation by `yaw` rad about the world z axis, shape (4,)."""
-    return np.array([math.cos(yaw / 2.0), 0.0, 0.0, math.sin(yaw / 2.0)])
-
-
-def quaternion_yaw(quat: np.ndarray) -> float:
-    """Heading in rad (-pi, pi] of the body x axis for a quaternion (w, x, y, z)."""
-    w, x, y, z = (float(v) for v in quat)
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))

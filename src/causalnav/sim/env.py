@@ -21,13 +21,14 @@ import mujoco
 import numpy as np
 
 from causalnav.errors import ConfigError
+from causalnav.geometry import quaternion_yaw, yaw_quaternion
 from causalnav.sim.camera import CameraRenderer, Frame, validate_image_size
 from causalnav.sim.controller import VelocityController
-from causalnav.sim.drone import DroneConfig, quaternion_yaw, yaw_quaternion
+from causalnav.sim.drone import DroneConfig
 from causalnav.sim.lidar import Lidar, LidarConfig
 from causalnav.sim.markers import MarkerConfig, Markers
 from causalnav.sim.scene import Scene, SceneCache
-from causalnav.sim.tasks import Task, make_task
+from causalnav.tasks.protocol import Task, make_task
 
 #: Sub-streams of the episode seed: `default_rng([episode_seed, stream])`.
 WORLD_STREAM, START_STREAM, TASK_STREAM = 0, 1, 2
@@ -202,6 +203,8 @@ class CausalNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             self.task.reset(self, np.random.default_rng([self.episode_seed, TASK_STREAM]))
             mujoco.mj_forward(model, data)
         info = self._info()
+        if self.task is not None and hasattr(self.task, "info"):
+            info.update(self.task.info())  # the same entries as after each step
         return self._observation(), info
 
     def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
@@ -262,10 +265,19 @@ class CausalNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
 
     @property
     def camera(self) -> CameraRenderer:
-        """The forward camera renderer (intrinsics, projection)."""
+        """The forward camera renderer (``size``, ``intrinsics()``)."""
         self._require()
         assert self._camera is not None
         return self._camera
+
+    def camera_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """The camera's world position (3,) m and orientation (3, 3) (columns: x right, y up,
+        z backward; MuJoCo's convention, see :mod:`causalnav.geometry`)."""
+        return self.camera.pose(self.data)
+
+    def lidar_origin(self) -> np.ndarray:
+        """Where the lidar's rays start, (3,) world m."""
+        return self.lidar.origin(self.data)
 
     def lidar_scan(self) -> np.ndarray:
         """One lidar sweep from the drone: world-frame hit points (M, 3) in m (misses dropped)."""
@@ -312,6 +324,21 @@ class CausalNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         """Drone heading in rad."""
         h = self._require()._scene.drone  # type: ignore[union-attr]
         return quaternion_yaw(self.data.qpos[h.qpos_adr + 3:h.qpos_adr + 7])  # type: ignore[union-attr]
+
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        """``(xmin, xmax, ymin, ymax)`` of the flyable area, world m."""
+        return tuple(self._require().world.bounds)  # type: ignore[return-value]
+
+    @property
+    def max_obstacle_height(self) -> float:
+        """Height of the tallest obstacle, m (hiking scales its blaze heights to it)."""
+        return float(self._require().world.max_obstacle_height)
+
+    @property
+    def control_rate_hz(self) -> float:
+        """Control (and recording) rate, Hz: one step lasts ``1 / control_rate_hz`` s."""
+        return float(self.drone_config.control_rate_hz)
 
     @property
     def time(self) -> float:

@@ -11,8 +11,10 @@ from typing import Any
 
 import gymnasium as gym
 
-#: Episode length of the registered envs: 30 s at 20 Hz (the authors' configs).
-MAX_EPISODE_STEPS = 600
+#: The control (and recording) rate of every causalnav env, Hz: one ``env.step`` is 50 ms.
+CONTROL_RATE_HZ = 20
+#: Episode length of the registered envs: 30 s (the authors' configs) = 600 control steps.
+MAX_EPISODE_STEPS = 30 * CONTROL_RATE_HZ
 #: Registered env id -> world kind.
 ENV_WORLDS: dict[str, str] = {
     "causalnav/Forest-v0": "forest",

@@ -13,6 +13,8 @@ import mujoco
 import numpy as np
 from scipy.spatial import cKDTree
 
+from causalnav.geometry import quaternion_to_matrix
+
 SPHERE = int(mujoco.mjtGeom.mjGEOM_SPHERE)
 CAPSULE = int(mujoco.mjtGeom.mjGEOM_CAPSULE)
 ELLIPSOID = int(mujoco.mjtGeom.mjGEOM_ELLIPSOID)
@@ -29,19 +31,6 @@ CATEGORIES: tuple[str, ...] = (
 def category_id(name: str) -> int:
     """Index of ``name`` in :data:`CATEGORIES`."""
     return CATEGORIES.index(name)
-
-
-def quat_to_matrix(quat: np.ndarray) -> np.ndarray:
-    """``(N, 4)`` unit quaternions (w, x, y, z) -> ``(N, 3, 3)`` rotation matrices."""
-    w, x, y, z = quat[:, 0], quat[:, 1], quat[:, 2], quat[:, 3]
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        axis=1,
-    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -70,7 +59,7 @@ class Obstacles:
     def rotation(self) -> np.ndarray:
         """``(N, 3, 3)`` local-to-world rotation of each primitive."""
         if "rot" not in self._index:
-            self._index["rot"] = quat_to_matrix(self.quat)
+            self._index["rot"] = quaternion_to_matrix(self.quat)
         return self._index["rot"]  # type: ignore[return-value]
 
     def local_half_extent(self) -> np.ndarray:
@@ -116,6 +105,44 @@ class Obstacles:
             hit = self._exact(pts[pi], oj, margin)
             inside[pi[hit]] = True
         return inside
+
+    def distance(self, points: np.ndarray, max_distance: float = 10.0) -> np.ndarray:
+        """``(M,)`` distance of each point to the nearest primitive's surface, metres (negative
+        inside; ellipsoids approximately), capped at ``max_distance`` (ground not included)."""
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        out = np.full(pts.shape[0], float(max_distance))
+        if len(self) == 0 or pts.shape[0] == 0:
+            return out
+        ptree = cKDTree(pts[:, :2])
+        for idx, tree, _, _, reach in self._buckets():
+            mat = ptree.sparse_distance_matrix(tree, reach + max_distance, output_type="ndarray")
+            if mat.size == 0:
+                continue
+            pi, oj = mat["i"].astype(np.int64), idx[mat["j"].astype(np.int64)]
+            np.minimum.at(out, pi, self._signed_distance(pts[pi], oj))
+        return np.minimum(out, max_distance)
+
+    def _signed_distance(self, p: np.ndarray, j: np.ndarray) -> np.ndarray:
+        """Signed distance of points ``p (K, 3)`` to primitives ``j (K,)`` (m, negative inside)."""
+        local = np.einsum("kji,kj->ki", self.rotation[j], p - self.pos[j])
+        s, t = self.size[j], self.type[j]
+        out = np.zeros(p.shape[0])
+        m = t == SPHERE
+        out[m] = np.linalg.norm(local[m], axis=1) - s[m, 0]
+        m = t == CAPSULE
+        zc = np.clip(local[m, 2], -s[m, 1], s[m, 1])
+        out[m] = np.linalg.norm(local[m] - np.stack([0 * zc, 0 * zc, zc], -1), axis=1) - s[m, 0]
+        m = t == ELLIPSOID
+        k0 = np.linalg.norm(local[m] / s[m], axis=1)
+        k1 = np.maximum(np.linalg.norm(local[m] / s[m] ** 2, axis=1), 1e-12)
+        out[m] = k0 * (k0 - 1.0) / k1
+        m = t == CYLINDER
+        d = np.stack([np.hypot(local[m, 0], local[m, 1]) - s[m, 0], np.abs(local[m, 2]) - s[m, 1]], -1)
+        out[m] = np.minimum(d.max(axis=1), 0.0) + np.linalg.norm(np.maximum(d, 0.0), axis=1)
+        m = t == BOX
+        q = np.abs(local[m]) - s[m]
+        out[m] = np.minimum(q.max(axis=1), 0.0) + np.linalg.norm(np.maximum(q, 0.0), axis=1)
+        return out
 
     def _buckets(self) -> list[tuple[np.ndarray, cKDTree, np.ndarray, np.ndarray, float]]:
         """Primitives grouped by xy reach (powers of two), each with an xy k-d tree."""

@@ -117,6 +117,14 @@ class World:
             raise ConfigError(f"points must have shape (N, 3), got {pts.shape}")
         return (pts[:, 2] < margin) | self.obstacles.contains(pts, margin)
 
+    def clearance(self, points: np.ndarray, max_distance: float = 10.0) -> np.ndarray:
+        """Ground truth distance ``(N,)`` m of world ``points (N, 3)`` to the nearest obstacle
+        surface or the ground (negative inside), capped at ``max_distance``."""
+        pts = np.asarray(points, dtype=np.float64)
+        if pts.ndim != 2 or pts.shape[1] != 3:
+            raise ConfigError(f"points must have shape (N, 3), got {pts.shape}")
+        return np.minimum(pts[:, 2], self.obstacles.distance(pts, max_distance))
+
     def sample_free_position(
         self,
         rng: np.random.Generator | int,

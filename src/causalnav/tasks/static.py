@@ -10,8 +10,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from causalnav.errors import ConfigError
-from causalnav.expert.tasks.base import (
-    MapConfig,
+from causalnav.planning.voxel_map import MapConfig, VoxelMap
+from causalnav.tasks.base import (
     NavTask,
     camera_view,
     check_positive,
@@ -20,8 +20,8 @@ from causalnav.expert.tasks.base import (
     in_frustum,
     sample_view_candidates,
 )
-from causalnav.expert.voxel_map import VoxelMap
-from causalnav.sim.tasks import register_task
+from causalnav.tasks.protocol import register_task
+from causalnav.tasks.rollout import NO_TARGET
 
 TARGET = 0  # marker index of the red cube
 
@@ -104,10 +104,10 @@ class StaticTask(NavTask):
         return int(hits[0]) if hits.size else None
 
     def place(self, env: Any, rng: np.random.Generator) -> None:
-        cand, sight = visible_free_targets(env, rng, self.config, self.vmap)
+        cand, sight = visible_free_targets(env, rng, self.config, self.placement_map)
         pick = self.choose(env, cand, sight)
         if pick is None:
-            self.failure = "no-target"
+            self.failure = NO_TARGET
             self.target = None
             return
         self.target = cand[pick].copy()

@@ -1,42 +1,37 @@
-"""What the paper's tasks share: the initial lidar map, camera-frustum tests, the task state.
+"""What the paper's tasks share: the placement map, camera-frustum tests, the task state.
 
 A task is the scenario: it places markers at ``reset(env, rng)`` (from an initial lidar sweep of
-the env, never from the world's ground truth) and judges progress at ``step(env)``. The same task
-object serves the expert (which also reads :attr:`NavTask.goal`, :attr:`NavTask.face`,
-:attr:`NavTask.keep_visible` and, for the chase, :attr:`NavTask.route`) and, later, a trained
-network flying in its place.
+the env into its own placement map, never from the world's ground truth) and judges progress at
+``step(env)``. The same task object serves every pilot: the expert reads its guidance
+(:attr:`NavTask.goal`, :attr:`NavTask.face`, :attr:`NavTask.keep_visible`, :attr:`NavTask.route`,
+see :mod:`causalnav.tasks.protocol`), a trained network only its images.
 
 ``step`` returns ``(reward, terminated, info)`` with ``info = {"task": name, "phase": int,
-"success": bool, "task_failure": str | None}``; reward is 1.0 each time a marker is reached (and
-at the chase's end), else 0.0. A placement that fails (no valid target in view) leaves
-:attr:`NavTask.failure` set (e.g. ``"no-target"``) and terminates at the first step.
+"success": bool, "task_failure": str | None, "distance": float, "marker": (3,)}`` (distance
+to the goal in m; ``marker`` = the point to face, world m, absent when there is none); reward is
+1.0 each time a marker is reached (and at the chase's end), else 0.0. A placement that fails (no
+valid target in view) leaves :attr:`NavTask.failure` set (e.g. ``"no-target"``) and terminates
+at the first step.
+
+What a task uses of the env (so any backend with these can host it): ``position``, ``yaw``,
+``time``, ``bounds``, ``max_obstacle_height``, ``n_markers``, ``set_marker``, ``hide_marker``,
+``marker_positions()``, ``lidar_scan()``, ``lidar_origin()``, ``camera.size``,
+``camera.intrinsics()``, ``camera_pose()`` and ``render_frame()``.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, fields
 from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 
 from causalnav.errors import ConfigError
-from causalnav.expert.spline import SplinePath
-from causalnav.expert.voxel_map import VoxelMap
-
-
-@dataclass(frozen=True)
-class MapConfig:
-    """The lidar voxel cache (paper: 1 m voxels, LRU of 100,000 entries)."""
-
-    voxel_size: float = 1.0
-    capacity: int = 100_000
-    inflation: int = 1
-
-    def build(self) -> VoxelMap:
-        """A new empty :class:`VoxelMap` with these settings (validated there)."""
-        return VoxelMap(self.voxel_size, self.capacity, self.inflation)
+from causalnav.geometry import half_fov, project
+from causalnav.planning.spline import SplinePath
+from causalnav.planning.voxel_map import MapConfig, VoxelMap
 
 
 def check_positive(owner: object, *names: str) -> None:
@@ -68,19 +63,21 @@ def config_dict(config: object) -> dict[str, Any]:
 
 def camera_view(env: Any) -> tuple[NDArray[np.float64], float]:
     """Camera position ``(3,)`` m (world) and the half field of view (rad; square image)."""
-    cam = env.camera
-    data = env.data
-    pos = np.array(data.cam_xpos[cam.camera_id], dtype=np.float64)
-    k = cam.intrinsics()
-    half = math.atan(0.5 * cam.size / k[0, 0])
-    return pos, half
+    pos, _ = env.camera_pose()
+    return np.array(pos, dtype=np.float64), half_fov(env.camera.size, env.camera.intrinsics())
+
+
+def project_to_camera(env: Any, points: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Pixel coordinates ``(N, 2)`` of world points ``(N, 3)`` in the env's camera (NaN behind)."""
+    pos, rot = env.camera_pose()
+    return project(points, pos, rot, env.camera.intrinsics())
 
 
 def in_frustum(env: Any, points: NDArray[np.float64], margin: float = 0.1) -> NDArray[np.bool_]:
     """Which world points ``(N, 3)`` project inside the camera image, keeping ``margin``
     (fraction of the image side) from its edges, ``(N,)`` bool."""
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    uv = env.camera.project(env.data, pts)
+    uv = project_to_camera(env, pts)
     size = float(env.camera.size)
     lo, hi = margin * size, (1.0 - margin) * size
     with np.errstate(invalid="ignore"):
@@ -100,7 +97,8 @@ class NavTask:
 
     def __init__(self, config: Any) -> None:
         self.config = config
-        self.vmap: VoxelMap = VoxelMap()
+        #: the task's own lidar map, filled by the initial sweep and used only for placement
+        self.placement_map: VoxelMap = VoxelMap()
         self.failure: str | None = None
         self.phase = 0
         self.success = False
@@ -111,12 +109,14 @@ class NavTask:
         self.goal_radius: float | None = None
         self.n_phases = 1
         self.scan: NDArray[np.float64] = np.empty((0, 3))  # the initial lidar sweep, (M, 3) m
+        self.distance = math.nan  # to the goal, m (updated each step)
 
     # ----------------------------------------------------------------- Task protocol
     def reset(self, env: Any, rng: np.random.Generator) -> None:
-        """Take an initial lidar sweep into a fresh map and place the markers (``rng``-seeded)."""
+        """Take an initial lidar sweep into a fresh placement map and place the markers
+        (``rng``-seeded)."""
         map_cfg: MapConfig = getattr(self.config, "map", MapConfig())
-        self.vmap = map_cfg.build()
+        self.placement_map = map_cfg.build()
         self.failure = None
         self.phase = 0
         self.success = False
@@ -126,21 +126,34 @@ class NavTask:
         for i in range(env.n_markers):
             env.hide_marker(i)
         self.scan = np.asarray(env.lidar_scan(), dtype=np.float64).copy()
-        self.vmap.insert(self.scan)
+        self.placement_map.insert(self.scan)
         self.place(env, rng)
+        self.distance = self.goal_distance(env)
 
     def step(self, env: Any) -> tuple[float, bool, dict[str, Any]]:
         """Judge the new state: ``(reward, terminated, info)`` (see the module docstring)."""
         reward = 0.0
         if self.failure is None and not self.success:
             reward = self.progress(env)
+        self.distance = self.goal_distance(env)
         terminated = self.success or self.failure is not None
         return reward, terminated, self.info()
 
     def info(self) -> dict[str, Any]:
         """The task's entries of the env's ``info``."""
-        return {"task": self.name, "phase": int(self.phase), "success": bool(self.success),
-                "task_failure": self.failure}
+        out: dict[str, Any] = {"task": self.name, "phase": int(self.phase),
+                               "success": bool(self.success), "task_failure": self.failure,
+                               "distance": float(self.distance)}
+        if self.face is not None:
+            out["marker"] = np.array(self.face, dtype=np.float64)
+        return out
+
+    def goal_distance(self, env: Any) -> float:
+        """Distance (m) from the drone to what the task is judged on (the current goal); NaN
+        when there is none."""
+        if self.goal is None:
+            return math.nan
+        return float(np.linalg.norm(np.asarray(env.position) - self.goal))
 
     def to_dict(self) -> dict[str, Any]:
         """The task's name and config, JSON-able (stored with every episode)."""
@@ -188,7 +201,7 @@ def sample_view_candidates(
     z = rng.uniform(*height, size=n)
     pts = np.stack([pos[0] + r * np.cos(a), pos[1] + r * np.sin(a), z], axis=1)
     pts = np.rint(pts / vmap.voxel_size) * vmap.voxel_size
-    xmin, xmax, ymin, ymax = env.world.bounds
+    xmin, xmax, ymin, ymax = env.bounds
     inside = (pts[:, 0] > xmin) & (pts[:, 0] < xmax) & (pts[:, 1] > ymin) & (pts[:, 1] < ymax)
     pts = pts[inside & (pts[:, 2] >= height[0] - 1e-9)]
     _, first = np.unique(pts, axis=0, return_index=True)

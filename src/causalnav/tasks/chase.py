@@ -10,17 +10,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from causalnav.errors import ConfigError
-from causalnav.expert.pursuit import PurePursuit, PursuitConfig
-from causalnav.expert.spline import SplinePath
-from causalnav.expert.tasks.base import (
-    MapConfig,
+from causalnav.planning.pursuit import PurePursuit, PursuitConfig
+from causalnav.planning.spline import SplinePath
+from causalnav.planning.voxel_map import MapConfig, VoxelMap
+from causalnav.tasks.base import (
     NavTask,
     check_positive,
     check_range,
     clear_of_lidar,
 )
-from causalnav.expert.voxel_map import VoxelMap
-from causalnav.sim.tasks import register_task
+from causalnav.tasks.protocol import register_task
+from causalnav.tasks.rollout import NO_PATH
 
 TARGET = 0
 _MOVES = np.array(
@@ -143,8 +143,8 @@ class ChaseTask(NavTask):
             # first along the camera's heading, then ever wider to the sides; the later half of
             # the attempts with only the map's inflation as clearance
             heading = float(env.yaw) + (attempt > 1) * float(rng.uniform(-1, 1)) * min(np.pi, 0.4 * attempt)
-            clearance = cfg.clearance if attempt <= cfg.attempts // 2 else self.vmap.inflation
-            walk = random_walk(self.vmap, start, heading, length, rng, cfg, env.world.bounds,
+            clearance = cfg.clearance if attempt <= cfg.attempts // 2 else self.placement_map.inflation
+            walk = random_walk(self.placement_map, start, heading, length, rng, cfg, env.bounds,
                                clearance)
             if walk is None:
                 continue
@@ -155,7 +155,7 @@ class ChaseTask(NavTask):
             self.route = path
             break
         if self.route is None:
-            self.failure = "no-path"
+            self.failure = NO_PATH
             self.attempts_used = cfg.attempts
             return
         pursuit_cfg = PursuitConfig(min_lookahead=cfg.lookahead, lookahead_time=1e-9, speed=1.0,
@@ -170,7 +170,7 @@ class ChaseTask(NavTask):
         for every in sorted({self.config.knot_every, 2, 1}, reverse=True):
             inner = walk[1:-1][every - 1 :: every]
             path = SplinePath(np.concatenate([[start], inner, walk[-1:]]))
-            if not self.vmap.occupied(path.samples[path.s > 1.0]).any():
+            if not self.placement_map.occupied(path.samples[path.s > 1.0]).any():
                 return path
         return None
 
@@ -188,6 +188,12 @@ class ChaseTask(NavTask):
             self.success = True
             return 1.0
         return 0.0
+
+    def goal_distance(self, env: Any) -> float:
+        """Distance (m) to the end of the route (the chase succeeds there); NaN without one."""
+        if self.route is None:
+            return float("nan")
+        return float(np.linalg.norm(np.asarray(env.position) - self.route.end))
 
     def info(self) -> dict[str, Any]:
         out = super().info()

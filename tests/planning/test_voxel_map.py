@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from causalnav.errors import ConfigError
-from causalnav.expert.voxel_map import VoxelMap, pack_indices, unpack_keys
+from causalnav.planning.voxel_map import VoxelMap, pack_indices, unpack_keys
 
 
 def test_pack_roundtrip() -> None:

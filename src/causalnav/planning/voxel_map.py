@@ -269,3 +269,16 @@ def _dilate(grid: NDArray[np.bool_], radius: int) -> NDArray[np.bool_]:
             acc[tuple(sl_src)] |= out[tuple(sl_dst)]
         out = acc
     return out
+
+
+@dataclass(frozen=True)
+class MapConfig:
+    """The lidar voxel cache (paper: 1 m voxels, LRU of 100,000 entries)."""
+
+    voxel_size: float = 1.0
+    capacity: int = 100_000
+    inflation: int = 1
+
+    def build(self) -> VoxelMap:
+        """A new empty :class:`VoxelMap` with these settings (validated there)."""
+        return VoxelMap(self.voxel_size, self.capacity, self.inflation)

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from causalnav.errors import ConfigError
-from causalnav.expert.planner import PlannerConfig, Visibility, plan_path
-from causalnav.expert.pursuit import PurePursuit, PursuitConfig
-from causalnav.expert.spline import SplinePath
-from causalnav.expert.voxel_map import VoxelMap
+from causalnav.planning.planner import PlannerConfig, Visibility, plan_path
+from causalnav.planning.pursuit import PurePursuit, PursuitConfig
+from causalnav.planning.spline import SplinePath
+from causalnav.planning.voxel_map import VoxelMap
 
 
 def trunk_points(x: float, y: float, radius: float, height: float = 10.0) -> np.ndarray:

@@ -10,8 +10,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from causalnav.errors import ConfigError
-from causalnav.expert.tasks.static import TARGET, StaticConfig, StaticTask
-from causalnav.sim.tasks import register_task
+from causalnav.geometry import project
+from causalnav.tasks.protocol import register_task
+from causalnav.tasks.rollout import NO_OCCLUDED_TARGET
+from causalnav.tasks.static import TARGET, StaticConfig, StaticTask
 
 #: sideways offsets (m) of the view points from which a hidden target must be in sight
 LATERAL_OFFSETS = (3.0, -3.0, 6.0, -6.0, 10.0, -10.0)
@@ -48,15 +50,14 @@ def hidden_in_camera(
     m) in the camera's depth image ``(H, W)`` m: the cube would not be seen."""
     corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * half
     pts = np.concatenate([target[None], target + corners])
-    uv = env.camera.project(env.data, pts)
+    cam, rot = env.camera_pose()
+    uv = project(pts, cam, rot, env.camera.intrinsics())
     if not np.all(np.isfinite(uv)):
         return False
     size = depth.shape[0]
     cols = np.clip(np.floor(uv[:, 0]).astype(int), 0, size - 1)
     rows = np.clip(np.floor(uv[:, 1]).astype(int), 0, size - 1)
-    cid = env.camera.camera_id
-    rot = np.asarray(env.data.cam_xmat[cid]).reshape(3, 3)
-    axial = -((pts - env.data.cam_xpos[cid]) @ rot)[:, 2]
+    axial = -((pts - cam) @ rot)[:, 2]
     return bool(np.all(depth[rows, cols] < axial - 0.3))
 
 
@@ -103,9 +104,9 @@ class OcclusionTask(StaticTask):
         side = np.array([-d[1], d[0], 0.0]) / max(float(np.linalg.norm(d)), 1e-9)
         for offset in LATERAL_OFFSETS:
             view = self._start + offset * side
-            if not self.vmap.occupied(view[None], inflation=0)[0] and self.vmap.segment_free(
+            if not self.placement_map.occupied(view[None], inflation=0)[0] and self.placement_map.segment_free(
                 self._start, view, inflation=0
-            ) and self.vmap.segment_free(view, target, inflation=0):
+            ) and self.placement_map.segment_free(view, target, inflation=0):
                 return True
         return False
 
@@ -114,7 +115,7 @@ class OcclusionTask(StaticTask):
         self.occlusion = None
         super().place(env, rng)
         if self.failure is not None:
-            self.failure = "no-occluded-target"
+            self.failure = NO_OCCLUDED_TARGET
 
     def progress(self, env: Any) -> float:
         if self.occlusion == HIDDEN_WINDOW and self.target is not None:

@@ -10,9 +10,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from causalnav.errors import ConfigError
-from causalnav.expert.planner import PlannerConfig, plan_path
-from causalnav.expert.tasks.base import MapConfig, NavTask, check_positive, check_range
-from causalnav.sim.tasks import register_task
+from causalnav.planning.planner import PlannerConfig, plan_path
+from causalnav.planning.voxel_map import MapConfig
+from causalnav.tasks.base import NavTask, check_positive, check_range
+from causalnav.tasks.protocol import register_task
+from causalnav.tasks.rollout import NO_BLAZES
 
 FIRST_BLAZE = 1  # marker index of the first hiking blaze (0 is the target cube, kept hidden)
 #: the reachability test of a candidate blaze on the initial map (cheaper than the expert's)
@@ -143,11 +145,11 @@ class HikingTask(NavTask):
                 f"{env.n_markers - FIRST_BLAZE}; raise MarkerConfig.n_blazes or lower n_markers"
             )
         start = np.asarray(env.position, dtype=np.float64)
-        self.heights = blaze_heights(cfg, float(env.world.max_obstacle_height))
-        found = choose_blazes(self.scan, env.lidar.origin(env.data), start, cfg, self.heights,
+        self.heights = blaze_heights(cfg, float(env.max_obstacle_height))
+        found = choose_blazes(self.scan, env.lidar_origin(), start, cfg, self.heights,
                               rng, accept=self._reachable_stop)
         if found is None:
-            self.failure = "no-blazes"
+            self.failure = NO_BLAZES
             return
         self.blazes, self.stops = found
         self.n_phases = len(self.blazes)
@@ -160,7 +162,7 @@ class HikingTask(NavTask):
     ) -> NDArray[np.float64] | None:
         """Where a path on the initial map from ``previous`` reaches ``blaze`` (within
         :attr:`goal_radius`), or None when there is none."""
-        res = plan_path(self.vmap, previous, blaze, _CHECK_PLANNER, goal_radius=self.goal_radius)
+        res = plan_path(self.placement_map, previous, blaze, _CHECK_PLANNER, goal_radius=self.goal_radius)
         return None if res.path is None else res.path.end
 
     def progress(self, env: Any) -> float:

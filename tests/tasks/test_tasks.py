@@ -11,17 +11,17 @@ import pytest
 
 import causalnav
 import causalnav.sim.registry  # noqa: F401  (env ids)
-from causalnav.expert.planner import plan_path
-from causalnav.expert.tasks import (
+from causalnav.planning.planner import plan_path
+from causalnav.planning.voxel_map import VoxelMap
+from causalnav.tasks import (
     ChaseTask,
     HikingTask,
     OcclusionConfig,
     OcclusionTask,
     StaticTask,
 )
-from causalnav.expert.tasks.base import in_frustum
-from causalnav.expert.voxel_map import VoxelMap
-from causalnav.sim.tasks import make_task, task_names
+from causalnav.tasks.base import in_frustum
+from causalnav.tasks.protocol import make_task, task_names
 
 WORLD_SEED = 11
 
@@ -144,10 +144,10 @@ def test_hiking_blazes_follow_the_rules(env: gym.Env) -> None:
 def test_planner_on_real_lidar_map_avoids_obstacles(env: gym.Env) -> None:
     task = StaticTask()
     u = reset_with(env, task, 2)
-    res = plan_path(task.vmap, u.position, task.target)
+    res = plan_path(task.placement_map, u.position, task.target)
     assert res.reason == "ok" and res.path is not None
     assert not u.world.occupied(res.path.samples, margin=0.25).any()
-    vm = task.vmap  # and through the lidar map: no occupied voxel but the start's and the goal's
+    vm = task.placement_map  # and through the lidar map: no occupied voxel but the start's and the goal's
     idx = vm.voxel_index(res.path.samples)
     ends = np.all(idx == vm.voxel_index(u.position[None]), axis=1) | np.all(
         idx == vm.voxel_index(task.target[None]), axis=1)

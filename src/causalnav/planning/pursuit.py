@@ -1,4 +1,4 @@
-"""Pure pursuit along a :class:`~causalnav.expert.spline.SplinePath`, tuned to the speed."""
+"""Pure pursuit along a :class:`~causalnav.planning.spline.SplinePath`, tuned to the speed."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from causalnav.errors import ConfigError
-from causalnav.expert.spline import SplinePath
+from causalnav.planning.spline import SplinePath
 
 _CONTROL_DT = 0.05  # s, one 20 Hz control step
 

@@ -1,7 +1,7 @@
 """Best-first search over the free voxels of the lidar map, smoothed into a spline.
 
 The search is A* (``heuristic_weight=1``) or a greedier best-first search (weight > 1) on a dense
-box of the :class:`~causalnav.expert.voxel_map.VoxelMap` around start and goal: 26-connected,
+box of the :class:`~causalnav.planning.voxel_map.VoxelMap` around start and goal: 26-connected,
 Euclidean step costs and heuristic, no corner cutting (a diagonal move needs the face/edge
 neighbours it passes to be free), expansions bounded. Optionally, voxels from which the goal is
 hidden (line of sight through the lidar voxels, not inflated) or outside the camera's vertical
@@ -26,8 +26,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from causalnav.errors import ConfigError
-from causalnav.expert.spline import SplinePath
-from causalnav.expert.voxel_map import DenseGrid, VoxelMap
+from causalnav.planning.spline import SplinePath
+from causalnav.planning.voxel_map import DenseGrid, VoxelMap
 
 #: reasons a plan can fail
 TARGET_OCCUPIED = "target-occupied"
