@@ -1,4 +1,4 @@
-"""Collection on the real simulator and expert (tiny: 16 px images, 2 episodes).
+"""Collection on the real simulator and expert (tiny: 32 px images, 2 episodes).
 
 One uninterrupted in-process run is the reference; a ``--workers 2`` CLI run in a subprocess is
 killed (with its workers) after its first episode lands and then rerun: the result must equal the
@@ -19,12 +19,11 @@ import numpy as np
 import pytest
 
 from causalnav.data.collect import CollectConfig, collect
-from causalnav.data.labels import heading_to_world, yaw_from_quaternion
 from causalnav.data.reader import open_dataset
 from causalnav.data.windows import WindowDataset
 
 ARGS = ["--task", "static", "--world", "forest", "--episodes", "2", "--seed", "3",
-        "--image-size", "16", "--weather", "clear"]
+        "--image-size", "32", "--weather", "clear"]
 
 
 def _drop_code_version(doc: object) -> object:
@@ -49,7 +48,7 @@ def _tree(root: Path) -> dict[str, bytes]:
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("real") / "ref"
-    return collect(CollectConfig(task="static", world="forest", episodes=2, seed=3, image_size=16,
+    return collect(CollectConfig(task="static", world="forest", episodes=2, seed=3, image_size=32,
                                  weather="clear", out=out, workers=1, progress=False))
 
 
@@ -58,7 +57,7 @@ def test_expert_episodes_are_stored_with_self_describing_attrs(reference: Path) 
     assert [e.slot for e in ds.entries] == [0, 1]
     attrs = ds.attrs(0)
     assert attrs["env_id"] == "causalnav/Forest-v0" and attrs["task"] == "static"
-    assert attrs["image_size"] == 16 and attrs["weather"] == "Clear-v0"
+    assert attrs["image_size"] == 32 and attrs["weather"] == "Clear-v0"
     assert attrs["episode_seed"] == ds.entry(0).seed
     assert {"world", "expert", "camera", "code_version"} <= set(attrs)
     assert ds.config["expert"]["speed"] == attrs["expert"]["speed"]
@@ -71,15 +70,31 @@ def test_labels_are_unit_vectors_consistent_with_stored_poses(reference: Path) -
     for index in range(len(windows)):
         slot, start = windows.window_index(index)
         images, labels = windows[index]
-        assert images.shape == (32, 3, 16, 16)
+        assert images.shape == (32, 3, 32, 32)
         lab = labels.numpy().astype(np.float64)
         np.testing.assert_allclose(np.linalg.norm(lab, axis=1), 1.0, atol=1e-5)
         pos = raw.read(slot, "position", start, start + 33)
-        yaw = yaw_from_quaternion(raw.read(slot, "quaternion", start, start + 32))
         disp = np.diff(pos, axis=0)
         moving = np.linalg.norm(disp, axis=1) > 1e-6
         unit = disp[moving] / np.linalg.norm(disp[moving], axis=1, keepdims=True)
-        np.testing.assert_allclose(heading_to_world(lab, yaw)[moving], unit, atol=1e-4)
+        world = heading_axes_to_world(lab, raw.read(slot, "quaternion", start, start + 32))
+        np.testing.assert_allclose(world[moving], unit, atol=1e-4)
+
+
+def heading_axes_to_world(labels: np.ndarray, quaternions: np.ndarray) -> np.ndarray:
+    """Heading-frame vectors -> world, from MuJoCo's own rotation matrices (independent of
+    causalnav's geometry): x = the body x axis flattened, y = up x forward, z = up."""
+    import mujoco
+
+    out = np.empty_like(labels)
+    for i, (lab, q) in enumerate(zip(labels, quaternions, strict=True)):
+        mat = np.zeros(9)
+        mujoco.mju_quat2Mat(mat, q)
+        forward = mat.reshape(3, 3)[:, 0] * [1.0, 1.0, 0.0]
+        forward /= np.linalg.norm(forward)
+        left = np.cross([0.0, 0.0, 1.0], forward)
+        out[i] = lab[0] * forward + lab[1] * left + lab[2] * np.array([0.0, 0.0, 1.0])
+    return out
 
 
 def test_killed_two_worker_collection_resumes_to_the_reference(reference: Path,

@@ -10,11 +10,14 @@ import pytest
 from typer.testing import CliRunner
 
 from causalnav.cli.main import app
-from causalnav.data.export import DEFAULT_CAMERA, ExportConfig, export_episode, project_points
+from causalnav.data.export import ExportConfig, export_episode, project_points
 from causalnav.data.info import dataset_summary
 from causalnav.data.reader import open_dataset
 from causalnav.data.synthetic import write_synthetic_dataset
 from causalnav.errors import ConfigError
+from causalnav.sim.drone import camera_settings
+
+DEFAULT_CAMERA = camera_settings()  # the env's forward camera: 0.17 m ahead, 90 degrees
 
 
 @pytest.fixture(scope="module")

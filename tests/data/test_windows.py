@@ -4,11 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import mujoco
 import numpy as np
 import pytest
 import torch
 
-from causalnav.data.labels import direction_labels, heading_to_world, yaw_from_quaternion
+from causalnav.data.labels import direction_labels
 from causalnav.data.reader import open_dataset
 from causalnav.data.store import DatasetWriter
 from causalnav.data.synthetic import make_synthetic_episode, write_synthetic_dataset
@@ -47,7 +48,15 @@ def test_labels_are_unit_vectors_consistent_with_stored_poses(dataset: Path) -> 
         pos = raw.read(slot, "position", start, start + 65)
         quat = raw.read(slot, "quaternion", start, start + 64)
         disp = np.diff(pos, axis=0)
-        world = heading_to_world(lab, yaw_from_quaternion(quat))
+        # rebuild the world directions with MuJoCo's rotation, not with the code under test
+        world = np.empty_like(lab)
+        for i, q in enumerate(quat):
+            mat = np.zeros(9)
+            mujoco.mju_quat2Mat(mat, q)
+            forward = mat.reshape(3, 3)[:, 0] * [1.0, 1.0, 0.0]
+            forward /= np.linalg.norm(forward)
+            left = np.cross([0.0, 0.0, 1.0], forward)
+            world[i] = lab[i, 0] * forward + lab[i, 1] * left + [0.0, 0.0, lab[i, 2]]
         np.testing.assert_allclose(world, disp / np.linalg.norm(disp, axis=1, keepdims=True),
                                    atol=1e-5)
 

@@ -34,7 +34,7 @@ def export_command(
     path: Annotated[Path, typer.Argument(help="Dataset folder.")],
     episode: Annotated[int, typer.Option(help="Slot of the episode to export.")],
     out: Annotated[Path, typer.Option(help="Video file: .mp4 or .gif.")],
-    fps: Annotated[float, typer.Option(help="Frames per second of the video (records are 20 Hz).")] = 20.0,
+    fps: Annotated[float | None, typer.Option(help="Frames per second of the video (default: the recording rate, real time).")] = None,
     scale: Annotated[int, typer.Option(help="Upscale factor of the frames (0: to about 384 px).")] = 0,
     horizon: Annotated[int, typer.Option(help="Future records of the path drawn on each frame.")] = 40,
 ) -> None:

@@ -11,7 +11,6 @@ drone pose and the camera settings in the episode attrs (``camera``: ``fovy_deg`
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -21,11 +20,9 @@ import numpy as np
 from causalnav.data.reader import open_dataset
 from causalnav.data.schema import IMAGE, MARKERS, POSITION, QUATERNION, TARGET
 from causalnav.errors import ConfigError
+from causalnav.geometry import camera_intrinsics, camera_pose, project
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
-#: The env's forward camera (``causalnav.sim.drone``): at (0.17, 0, 0) in the body, looking
-#: along body +x with image-up = body +z, 90 degrees vertical field of view.
-DEFAULT_CAMERA = {"fovy_deg": 90.0, "pos": [0.17, 0.0, 0.0], "quat": [0.5, 0.5, -0.5, -0.5]}
 PATH_COLOR = (255, 220, 0)
 TARGET_COLOR = (255, 40, 40)
 MARKER_COLOR = (0, 200, 255)
@@ -34,13 +31,13 @@ MARKER_COLOR = (0, 200, 255)
 @dataclass(frozen=True)
 class ExportConfig:
     """``path``: dataset folder; ``episode``: slot; ``out``: ``.mp4`` or ``.gif``; ``fps``:
-    frames per second; ``scale``: integer upscale (0: to about 384 px); ``horizon``: future
+    frames per second (None: the episode's control rate, real time); ``scale``: integer upscale (0: to about 384 px); ``horizon``: future
     records drawn; ``inset``: draw the top-down map."""
 
     path: Path
     episode: int
     out: Path
-    fps: float = 20.0
+    fps: float | None = None
     scale: int = 0
     horizon: int = 40
     inset: bool = True
@@ -50,39 +47,19 @@ class ExportConfig:
         object.__setattr__(self, "out", Path(self.out))
         if self.out.suffix.lower() not in VIDEO_SUFFIXES:
             raise ConfigError(f"out={str(self.out)!r}; give a file ending in {' or '.join(VIDEO_SUFFIXES)}")
-        if not self.fps > 0:
+        if self.fps is not None and not self.fps > 0:
             raise ConfigError(f"fps={self.fps!r}; use a positive frame rate, e.g. 20")
         if self.scale < 0 or self.horizon < 0:
             raise ConfigError(f"scale={self.scale}, horizon={self.horizon}; use values >= 0")
-
-
-def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices ``(..., 3, 3)`` of unit quaternions ``(..., 4)`` in w x y z order."""
-    q = np.asarray(q, dtype=np.float64)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    w, x, y, z = np.moveaxis(q, -1, 0)
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
 
 
 def project_points(points: np.ndarray, position: np.ndarray, quaternion: np.ndarray,
                    camera: dict[str, Any], size: int) -> np.ndarray:
     """Pixel coordinates ``(N, 2)`` (column u, row v) of world ``points (N, 3)`` seen by the
     camera of a drone at ``position (3,)`` / ``quaternion (4,)``; NaN behind the camera."""
-    body = quat_to_matrix(quaternion)
-    cam_rot = body @ quat_to_matrix(np.asarray(camera["quat"], dtype=np.float64))
-    cam_pos = np.asarray(position) + body @ np.asarray(camera["pos"], dtype=np.float64)
-    local = (np.asarray(points, dtype=np.float64) - cam_pos) @ cam_rot
-    forward = -local[:, 2]
-    f = 0.5 * size / math.tan(0.5 * math.radians(float(camera["fovy_deg"])))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        uv = np.stack([0.5 * size + f * local[:, 0] / forward,
-                       0.5 * size - f * local[:, 1] / forward], axis=1)
-    uv[~(forward > 1e-3)] = np.nan
-    return uv
+    q = np.asarray(quaternion, dtype=np.float64)
+    pos, rot = camera_pose(position, q / np.linalg.norm(q), camera["pos"], camera["quat"])
+    return project(points, pos, rot, camera_intrinsics(size, float(camera["fovy_deg"])), min_depth=1e-3)
 
 
 def _inset(position: np.ndarray, i: int, target: np.ndarray, side: int) -> np.ndarray:
@@ -113,8 +90,9 @@ def _inset(position: np.ndarray, i: int, target: np.ndarray, side: int) -> np.nd
 
 
 def render_frames(arrays: dict[str, np.ndarray], camera: dict[str, Any], scale: int,
-                  horizon: int, inset: bool = True) -> np.ndarray:
-    """Annotated frames ``uint8 (T, S, S, 3)`` (S = H * scale) of one episode's arrays."""
+                  horizon: int, inset: bool = True, rate_hz: float = 20.0) -> np.ndarray:
+    """Annotated frames ``uint8 (T, S, S, 3)`` (S = H * scale) of one episode's arrays recorded at
+    ``rate_hz``; ``camera`` holds ``fovy_deg``, ``pos`` (3,) and ``quat`` (4,) in the body frame."""
     from PIL import Image, ImageDraw
 
     images, position = arrays[IMAGE], arrays[POSITION]
@@ -145,7 +123,7 @@ def render_frames(arrays: dict[str, np.ndarray], camera: dict[str, Any], scale: 
                 draw.rectangle([u - r, v - r, u + r, v + r], outline=TARGET_COLOR, width=2)
                 dist = float(np.linalg.norm(target[i] - position[i]))
                 draw.text((u + r + 2, v - r), f"{dist:.1f} m", fill=TARGET_COLOR)
-        draw.text((4, 4), f"t={i / 20.0:5.2f}s", fill=(255, 255, 255))
+        draw.text((4, 4), f"t={i / rate_hz:5.2f}s", fill=(255, 255, 255))
         frame = np.asarray(img).copy()
         small = side // 4
         if inset and small >= 16:
@@ -175,7 +153,13 @@ def export_episode(config: ExportConfig) -> Path:
     entry = ds.entry(config.episode)
     names = (IMAGE, POSITION, QUATERNION, TARGET, MARKERS)
     arrays = {n: ds.read(entry.slot, n) for n in names}
-    camera = {**DEFAULT_CAMERA, **(ds.attrs(entry.slot).get("camera") or {})}
-    frames = render_frames(arrays, camera, config.scale, config.horizon, config.inset)
-    return write_video(frames, config.out, config.fps)
+    attrs = ds.attrs(entry.slot)
+    camera = attrs.get("camera")
+    if not camera:
+        from causalnav.sim.drone import camera_settings
+
+        camera = camera_settings()  # datasets that predate the attribute used the default camera
+    rate = float(attrs["control_rate_hz"])
+    frames = render_frames(arrays, camera, config.scale, config.horizon, config.inset, rate)
+    return write_video(frames, config.out, config.fps or rate)
 

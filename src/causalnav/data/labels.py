@@ -11,28 +11,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from causalnav.geometry import quaternion_yaw, world_to_heading
+
 #: Displacements shorter than this (metres per record) count as zero-length.
 ZERO_DISPLACEMENT_M = 1e-6
-
-
-def yaw_from_quaternion(quaternion: np.ndarray) -> np.ndarray:
-    """Yaw (rad, about world z) of body->world quaternions ``(..., 4)`` in w x y z order."""
-    w, x, y, z = np.moveaxis(np.asarray(quaternion, dtype=np.float64), -1, 0)
-    return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-
-
-def world_to_heading(vectors: np.ndarray, yaw: np.ndarray) -> np.ndarray:
-    """Rotate world-frame ``vectors (N, 3)`` into the heading frames of ``yaw (N,)`` radians."""
-    c, s = np.cos(yaw), np.sin(yaw)
-    x, y, z = vectors[:, 0], vectors[:, 1], vectors[:, 2]
-    return np.stack([c * x + s * y, -s * x + c * y, z], axis=1)
-
-
-def heading_to_world(vectors: np.ndarray, yaw: np.ndarray) -> np.ndarray:
-    """Inverse of :func:`world_to_heading`: heading-frame ``(N, 3)`` -> world frame."""
-    c, s = np.cos(yaw), np.sin(yaw)
-    x, y, z = vectors[:, 0], vectors[:, 1], vectors[:, 2]
-    return np.stack([c * x - s * y, s * x + c * y, z], axis=1)
 
 
 def direction_labels(
@@ -48,7 +30,7 @@ def direction_labels(
     if position.shape[0] < 2:
         return None
     disp = np.diff(position, axis=0)
-    local = world_to_heading(disp, yaw_from_quaternion(quaternion[:-1]))
+    local = world_to_heading(disp, quaternion_yaw(np.asarray(quaternion)[:-1]))
     norm = np.linalg.norm(local, axis=1)
     valid = norm > eps
     if not valid.any():

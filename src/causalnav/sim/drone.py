@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -166,6 +167,14 @@ def add_drone(spec: mujoco.MjSpec, config: DroneConfig, pos: tuple[float, float,
         act.ctrlrange = list(ctrlrange)
     spec.option.timestep = config.timestep
     spec.option.gravity = [0.0, 0.0, -GRAVITY]
+
+
+def camera_settings(config: DroneConfig | None = None) -> dict[str, Any]:
+    """The forward camera as stored in every episode: ``fovy_deg``, ``pos`` (3,) m and ``quat``
+    (4,) w x y z in the body frame."""
+    cfg = config or DroneConfig()
+    return {"fovy_deg": float(cfg.camera_fovy_deg), "pos": [float(v) for v in cfg.camera_offset],
+            "quat": [float(v) for v in CAMERA_QUAT]}
 
 
 @dataclass(frozen=True)

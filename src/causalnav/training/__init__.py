@@ -5,7 +5,7 @@
 mode; ``build_validation_table(runs_dir)`` for the paper's Tables 1-3.
 """
 
-from causalnav.training.checkpoints import checkpoint_meta, load_policy, load_run
+from causalnav.models.run import checkpoint_meta, load_policy, load_run
 from causalnav.training.config import TrainConfig
 from causalnav.training.datamodule import DatasetInfo, read_dataset_info
 from causalnav.training.loop import run_dir_for, train

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import lightning.pytorch as pl
+import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset, Sampler
 
@@ -34,6 +35,10 @@ class DatasetInfo:
         image_size: side of the square images, pixels.
         train_lengths: records of each training episode.
         val_lengths: records of each validation episode.
+        speed: the flight speed of the recorded pilot, m/s (the expert's ``speed``; for data
+            without one, the median commanded speed).
+        yaw: the recorded pilot's yaw rule (``"target"`` or ``"velocity"``).
+        control_rate_hz: the recording rate, Hz.
     """
 
     path: str
@@ -44,6 +49,9 @@ class DatasetInfo:
     image_size: int
     train_lengths: tuple[int, ...]
     val_lengths: tuple[int, ...]
+    speed: float
+    yaw: str
+    control_rate_hz: float
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -116,11 +124,20 @@ def read_dataset_info(path: str | os.PathLike[str], val_fraction: float | None =
     else:
         splits = assign_splits(manifest.requested_episodes, val_fraction, manifest.split_seed)
         split_of = {e.slot: splits[e.slot] for e in dataset.entries}
+    expert = config.get("expert") or first.get("expert") or {}
+    if "speed" in expert:
+        speed = float(expert["speed"])
+    else:
+        command = dataset.read(dataset.entries[0].slot, "command")
+        moving = np.linalg.norm(command[:, :3], axis=1)
+        speed = float(np.median(moving[moving > 1e-3])) if (moving > 1e-3).any() else 0.0
     return DatasetInfo(
         path=str(root), name=root.name, dataset_id="sha256:" + digest.hexdigest()[:16],
         task=task.lower(), world=world.lower(), image_size=int(h),
         train_lengths=tuple(e.length for e in dataset.entries if split_of[e.slot] == "train"),
         val_lengths=tuple(e.length for e in dataset.entries if split_of[e.slot] == "val"),
+        speed=speed, yaw=str(expert.get("yaw", "target")),
+        control_rate_hz=float(first["control_rate_hz"]),
     )
 
 

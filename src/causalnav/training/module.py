@@ -22,11 +22,10 @@ from lightning.pytorch.trainer.states import TrainerFn
 
 from causalnav.errors import ConfigError
 from causalnav.models import Policy
+from causalnav.models.run import CKPT_KEY
 from causalnav.training.config import TrainConfig
 from causalnav.training.losses import cosine_terms
 
-#: Key of our metadata in a Lightning checkpoint dict.
-CKPT_KEY = "causalnav"
 #: ``epoch`` value of the history entry of the untrained model.
 UNTRAINED_EPOCH = -1
 #: Sub-stream ids of the per-epoch seeds.
