@@ -74,7 +74,6 @@ def episode_attrs(env: Any, env_id: str, *, weather: str, weather_intensity: flo
     import causalnav
 
     task = env.task
-    cam = env.camera.camera_id
     return {
         "env_id": env_id,
         "task": task.name,
@@ -82,14 +81,12 @@ def episode_attrs(env: Any, env_id: str, *, weather: str, weather_intensity: flo
         "weather_intensity": float(weather_intensity),
         "episode_seed": int(seed),
         "world_seed": int(env.world_seed),
-        "world": env.world.spec.to_dict(),
+        "world": env.world_info(),
         "image_size": int(image_size),
         "control_rate_hz": float(env.control_rate_hz),
         "task_config": task.to_dict()["config"],
         "expert": pilot_config,
-        "camera": {"fovy_deg": float(env.model.cam_fovy[cam]),
-                   "pos": [float(v) for v in env.model.cam_pos[cam]],
-                   "quat": [float(v) for v in env.model.cam_quat[cam]]},
+        "camera": env.camera_settings(),
         "code_version": causalnav.code_version(),
         "reason": reason,
         "expert_stats": stats,

@@ -275,6 +275,18 @@ class CausalNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         z backward; MuJoCo's convention, see :mod:`causalnav.geometry`)."""
         return self.camera.pose(self.data)
 
+    def camera_settings(self) -> dict[str, Any]:
+        """The camera as stored with every episode: ``fovy_deg``, ``pos`` (3,) m and ``quat`` (4,)
+        w x y z in the body frame (MuJoCo's camera convention)."""
+        model, cam = self._require().model, self.camera.camera_id
+        return {"fovy_deg": float(model.cam_fovy[cam]),  # type: ignore[union-attr]
+                "pos": [float(v) for v in model.cam_pos[cam]],  # type: ignore[union-attr]
+                "quat": [float(v) for v in model.cam_quat[cam]]}  # type: ignore[union-attr]
+
+    def world_info(self) -> dict[str, Any]:
+        """The current world as stored with every episode (``WorldSpec.to_dict()``)."""
+        return self._require().world.spec.to_dict()  # type: ignore[no-any-return]
+
     def lidar_origin(self) -> np.ndarray:
         """Where the lidar's rays start, (3,) world m."""
         return self.lidar.origin(self.data)
