@@ -105,3 +105,31 @@ def test_cli_refuses_another_config_in_an_existing_folder(tmp_path: Path) -> Non
     assert res.exit_code != 0
     assert isinstance(res.exception, ConfigError)
     assert "different config" in str(res.exception) and "config.image_size" in str(res.exception)
+
+
+def test_cli_refuses_an_image_size_no_model_can_take(tmp_path: Path) -> None:
+    result = CliRunner().invoke(app, ["collect", "--image-size", "16", "--episodes", "1",
+                                      "--out", str(tmp_path / "ds")])
+    assert result.exit_code != 0
+    assert "at least 30 px" in str(result.exception) + result.output
+    assert not (tmp_path / "ds").exists()
+
+
+def test_legacy_pilot_name_of_the_expert_resumes(tmp_path: Path) -> None:
+    """Datasets written before the tasks stage store the expert as a function path; the same
+    collection resumes into them (same config), and new ones store the pilot's name."""
+    from causalnav.data.collect import LEGACY_DEFAULT_PILOT
+    from causalnav.data.store import DatasetWriter
+
+    new = CollectConfig(task="static", episodes=2, image_size=32, out=tmp_path / "new", progress=False)
+    assert new.dataset_config()["pilot"] == "expert"
+    legacy = CollectConfig(task="static", episodes=2, image_size=32, out=tmp_path / "old",
+                           pilot=LEGACY_DEFAULT_PILOT, progress=False)
+    assert legacy.pilot == "expert"
+    stored = dict(new.dataset_config(), pilot=LEGACY_DEFAULT_PILOT)
+    DatasetWriter(tmp_path / "old", stored, requested_episodes=2, val_fraction=0.2, split_seed=0)
+    from causalnav.data.collect import _stored_config
+
+    assert _stored_config(legacy)["pilot"] == LEGACY_DEFAULT_PILOT  # matches what is on disk
+    DatasetWriter(tmp_path / "old", _stored_config(legacy), requested_episodes=2, val_fraction=0.2,
+                  split_seed=0)  # no "different config" refusal

@@ -123,3 +123,42 @@ def test_killed_two_worker_collection_resumes_to_the_reference(reference: Path,
     got, want = _tree(out), _tree(reference)
     differing = sorted(k for k in set(got) | set(want) if got.get(k) != want.get(k))
     assert not differing, f"resumed dataset differs from the reference in {differing[:10]}"
+
+
+def test_recorded_images_are_rendered_from_their_recorded_state(reference: Path) -> None:
+    """Each stored image is what the camera renders from the stored simulator state (clear
+    weather): the record's image belongs to its pose, and a frame can be re-rendered later."""
+    import gymnasium as gym
+
+    ds = open_dataset(reference)
+    for entry in ds.entries:
+        attrs = ds.attrs(entry.slot)
+        env = gym.make(attrs["env_id"], image_size=attrs["image_size"])
+        try:
+            env.reset(seed=attrs["episode_seed"], options={"world_seed": attrs["world_seed"]})
+            u = env.unwrapped
+            images = ds.read(entry.slot, "image")
+            state = {k: ds.read(entry.slot, k) for k in ("qpos", "qvel", "mocap_pos")}
+            rows = np.linspace(0, entry.length - 1, 12).astype(int)
+            for i in rows:
+                u.restore_sim_state({k: v[i] for k, v in state.items()})
+                np.testing.assert_array_equal(u.render_frame().rgb, images[i], err_msg=f"record {i}")
+            # and a neighbouring record's state gives another image (the check can fail)
+            u.restore_sim_state({k: v[rows[-1]] for k, v in state.items()})
+            assert not np.array_equal(u.render_frame().rgb, images[rows[0]])
+        finally:
+            env.close()
+
+
+def test_scripts_exit_cleanly_with_nothing_on_stderr(tmp_path: Path) -> None:
+    """An env left open at interpreter exit, and one closed, leave stderr empty."""
+    script = tmp_path / "fly.py"
+    script.write_text(
+        "import gymnasium as gym, causalnav\n"
+        "a = gym.make('causalnav/Forest-v0', image_size=32, task='static')\n"
+        "a.reset(seed=0); a.step(a.action_space.sample()); a.close()\n"
+        "b = gym.make('causalnav/Forest-v0', image_size=32)\n"
+        "b.reset(seed=1)  # left open on purpose\n"
+    )
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0 and done.stderr == ""

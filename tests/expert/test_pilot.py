@@ -122,3 +122,57 @@ def test_expert_config_dict_round_trip() -> None:
     assert ExpertConfig.from_dict(cfg.to_dict()) == cfg
     with pytest.raises(ConfigError, match="unknown ExpertConfig"):
         ExpertConfig.from_dict({"sped": 1.0})
+
+
+class _NoGroundTruth:
+    """Stands in for ``env.world`` while the pilot acts: any use of the world raises."""
+
+    def __getattr__(self, name: str) -> None:
+        raise AssertionError(f"the pilot read the world's ground truth ({name})")
+
+
+class _Guarded:
+    """The expert, with the world's ground truth taken away during each of its calls."""
+
+    name = "expert"
+
+    def __init__(self) -> None:
+        from causalnav.expert import ExpertPilot
+
+        self.pilot = ExpertPilot()
+        self.calls = 0
+
+    def _guard(self, env: object, fn: object, *args: object) -> object:
+        world = env.world  # type: ignore[attr-defined]
+        env.world = _NoGroundTruth()  # type: ignore[attr-defined]
+        try:
+            self.calls += 1
+            return fn(*args)  # type: ignore[operator]
+        finally:
+            env.world = world  # type: ignore[attr-defined]
+
+    def reset(self, env: object, obs: object, info: object) -> None:
+        self.env = env
+        self._guard(env, self.pilot.reset, env, obs, info)
+
+    def act(self, obs: object, info: object) -> object:
+        return self._guard(self.env, self.pilot.act, obs, info)
+
+
+@pytest.mark.parametrize("task", ["static", "chase"])
+def test_expert_flies_without_the_worlds_ground_truth(task: str) -> None:
+    """The world object (occupancy, free-space sampling, obstacle arrays) raises whenever the
+    expert is called; the flight still succeeds, so it plans on its lidar map alone."""
+    import gymnasium as gym
+
+    from causalnav.tasks import rollout
+
+    env = gym.make(FOREST, image_size=SIZE, task=task, max_episode_steps=1200)
+    try:
+        pilot = _Guarded()
+        outcome = rollout(env, pilot, seed=1 if task == "static" else 0)
+    finally:
+        env.close()
+    assert outcome.reason == "ok", outcome
+    assert pilot.calls == outcome.steps + 1  # reset + one act per step, all guarded
+    assert outcome.min_clearance is not None and outcome.min_clearance > 0.15  # never touched

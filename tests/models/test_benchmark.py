@@ -25,8 +25,16 @@ def test_benchmark_quick_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert rc == 0
     lines = capsys.readouterr().out.strip().splitlines()
     figures = json.loads(lines[-1])
-    for key in ("ltc_speedup_vs_ncps", "ltc_max_abs_diff_vs_ncps", "ltc_time_over_fused_lstm",
-                "ltc_step_ms", "cnn_windows_per_s", "ncp_windows_per_s"):  # fmt: skip
-        assert key in figures and figures[key] >= 0
+    # the ratios are the ratios of the times measured in the same run (printed as 6 digits)
+    ratio = figures["ncps_ltc_ms"] / figures["ltc_ms"]
+    assert figures["ltc_speedup_vs_ncps"] == pytest.approx(ratio, rel=1e-4)
+    assert figures["ltc_time_over_fused_lstm"] == pytest.approx(
+        figures["ltc_ms"] / figures["fused_lstm_ms"], rel=1e-4)
+    # windows/s is the batch over the timed step, and a flight step of a cnn is faster than a
+    # training step of 8 x 64 frames
+    for name in ("cnn", "ncp"):
+        assert figures[f"{name}_windows_per_s"] > 0
+        assert figures[f"{name}_flight_step_ms"] < 1e3 * 8 / figures[f"{name}_windows_per_s"]
+    # and the benchmark checked that our LTC computes ncps' numbers
     assert figures["ltc_max_abs_diff_vs_ncps"] <= 1e-5
     assert any("Training step" in line for line in lines)

@@ -233,3 +233,24 @@ def test_state_dict_of_another_wiring_is_refused() -> None:
     with pytest.raises(ConfigError, match="wiring"):
         policy.load_state_dict(other.state_dict())
     policy.load_state_dict(build_model("ncp", 64).state_dict())  # same wiring loads
+
+
+def test_auto_backend_keeps_tensors_off_the_cpu_on_their_device(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A device other than the CPU (here PyTorch's 'meta' device, as a stand-in for CUDA) takes
+    the PyTorch path; the C++ kernel is never asked for, and asking for it is an error."""
+    from causalnav.models.cells.ltc_kernel import LTCWeights, LTCWiring, ltc_recurrence
+
+    calls: list[str] = []
+    monkeypatch.setattr(ltc_kernel, "ltc_recurrence_torch", lambda *a: calls.append("torch"))
+    monkeypatch.setattr(ltc_kernel, "ltc_recurrence_kernel", lambda *a: calls.append("kernel"))
+    meta = torch.empty(2, 3, 4, device="meta")
+    args = (meta, meta, meta, LTCWeights(*([meta] * 10)), LTCWiring(*([meta] * 4)), 6, 1e-8)
+    ltc_recurrence(*args, backend="auto")
+    assert calls == ["torch"]
+    ltc_recurrence(*args, backend="torch")
+    assert calls == ["torch", "torch"]
+    with pytest.raises(ConfigError, match="runs on the CPU"):
+        ltc_recurrence(*args, backend="kernel")
+    cpu = torch.zeros(2, 3, 4)
+    ltc_recurrence(cpu, *args[1:], backend="auto")
+    assert calls[-1] == ("kernel" if ltc_kernel.kernel_available() else "torch")

@@ -224,5 +224,7 @@ def test_per_geom_build_has_the_same_world_and_sensors(env: CausalNavEnv) -> Non
     assert e.model.ngeom > merged_ngeom + 100  # one visual geom per object
     assert np.allclose(info["position"], info2["position"])
     assert np.array_equal(e.lidar_scan(), merged_points)  # same hidden primitives
-    assert (e.render_frame().depth > 0).all()
+    # and the same visible geometry: the camera's metric depth agrees pixel for pixel
+    depth, merged_depth = e.render_frame().depth, env.render_frame().depth
+    np.testing.assert_allclose(depth, merged_depth, rtol=1e-4)
     e.close()

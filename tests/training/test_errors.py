@@ -71,3 +71,26 @@ def test_loading_checks_model_and_image_size(small_config: Callable[..., TrainCo
     torch.save({"state_dict": {}}, foreign)
     with pytest.raises(DataError, match="not a causalnav training checkpoint"):
         load_policy(foreign)
+
+
+def test_training_skips_a_corrupt_episode_before_the_first_epoch(
+        make_dataset: Callable[..., Path], tmp_path: Path) -> None:
+    """A damaged chunk is found by the full check before the first epoch: the episode is left
+    out with a warning, and training runs to the end instead of dying in the middle of an epoch."""
+    from causalnav.data.reader import open_dataset
+    from causalnav.data.store import CorruptEpisodeWarning
+    from causalnav.training import load_run
+
+    root = make_dataset(tmp_path / "blob", episodes=5)
+    train_slots = [e.slot for e in open_dataset(root).split("train")]
+    group = f"{train_slots[0]:06d}"
+    chunk = sorted(p for p in (root / "episodes" / group / "image" / "c").rglob("*") if p.is_file())[0]
+    raw = bytearray(chunk.read_bytes())
+    raw[len(raw) // 2] ^= 0xFF
+    chunk.write_bytes(bytes(raw))
+    config = TrainConfig(model="lstm", data=str(root), seed=0, epochs=1, window=16, stride=8,
+                         batch_size=4, out=str(tmp_path / "runs"), progress_bar=False)
+    with pytest.warns(CorruptEpisodeWarning, match=group):
+        run = load_run(train(config))
+    assert len(run.meta["dataset"]["train_lengths"]) == len(train_slots) - 1
+    assert run.meta["history"][-1]["epoch"] == 0

@@ -225,7 +225,35 @@ def test_every_registered_model_trains_and_flies(
     run_dir = train(small_config(model=model, epochs=1, limit_train_batches=2))
     summary = json.loads((run_dir / "summary.json").read_text())
     assert summary["model"] == model and summary["finished"]
-    assert -1.0 <= summary["best_val_loss"] <= 1.0
     policy = load_policy(run_dir, model=model)
+    # the recorded best validation loss is what the loaded best checkpoint scores
+    config = small_config(model=model)
+    assert _val_loss(policy, Path(config.data), config.window) == pytest.approx(
+        summary["best_val_loss"], abs=1e-5)
     direction, _ = policy.step(torch.rand(2, 3, 32, 32))
     assert direction.shape == (2, 3) and torch.isfinite(direction).all()
+
+
+def test_explicit_ltc_constraints_hold_after_every_optimiser_step(
+        small_config: Callable[..., TrainConfig]) -> None:
+    """With implicit_param_constraints=False the raw w, sensory_w, cm, gleak are clipped at 0
+    after each step: a large learning rate pushes some below 0 without the clipping."""
+    from causalnav.models import build_model
+
+    config = small_config(model="ncp", epochs=1, lr=0.5, limit_train_batches=3,
+                          model_overrides={"implicit_param_constraints": False})
+    run = load_run(train(config))
+    cell = run.policy.cell
+    for name in ("w", "sensory_w", "cm", "gleak"):
+        assert float(getattr(cell, name).detach().min()) >= 0.0, name
+    # the same step without the projection leaves negative values (the test can fail)
+    policy = build_model("ncp", 32, implicit_param_constraints=False)
+    opt = torch.optim.Adam(policy.parameters(), lr=0.5)
+    images = torch.rand(2, 4, 3, 32, 32)
+    for _ in range(3):
+        out, _ = policy(images)
+        loss = -out.sum()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    assert min(float(getattr(policy.cell, n).detach().min()) for n in ("w", "sensory_w", "cm", "gleak")) < 0

@@ -25,6 +25,9 @@ def collect_command(
     """Collect expert episodes into OUT; rerun the same command to resume after an interruption."""
     from causalnav.data.collect import CollectConfig, collect
     from causalnav.data.info import dataset_summary
+    from causalnav.models.conv_head import conv_output_shape
+
+    conv_output_shape(image_size)  # a dataset no model could be trained on is refused up front
 
     config = CollectConfig(
         task=task, world=world, episodes=episodes, seed=seed, image_size=image_size,

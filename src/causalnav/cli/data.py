@@ -17,16 +17,30 @@ def info_command(
     verify: Annotated[bool, typer.Option(help="Decode every episode and check its SHA-256.")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as one JSON line.")] = False,
 ) -> None:
-    """Counts, sizes on disk, splits, episode lengths and label statistics."""
+    """Counts, sizes on disk, splits, episode lengths and label statistics.
+
+    Exits with status 2 when an episode fails its checks (after printing the summary).
+    """
     import json
+    import warnings
 
     from causalnav.data.info import dataset_summary, print_summary
+    from causalnav.data.store import CorruptEpisodeWarning
+    from causalnav.errors import DataError
 
-    summary = dataset_summary(path, verify="full" if verify else "quick")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CorruptEpisodeWarning)  # listed in the summary instead
+        summary = dataset_summary(path, verify="full" if verify else "quick")
     if as_json:
         typer.echo(json.dumps(summary))
     else:
         print_summary(summary)
+    if summary["skipped"]:
+        raise DataError(
+            f"{len(summary['skipped'])} corrupt episode(s) in {path}: "
+            f"{', '.join(sorted(summary['skipped']))}; rerun the same `causalnav collect` "
+            "command to collect them again"
+        )
 
 
 @data_app.command("export")

@@ -24,6 +24,7 @@ from causalnav.data.store import (
     CorruptEpisodeWarning,
     check_episode_group,
     episode_checksum,
+    verify_episode_data,
 )
 from causalnav.errors import ConfigError, DataError
 
@@ -182,14 +183,14 @@ def open_dataset(path: str | os.PathLike[str], verify: Verify = "quick") -> Data
             skipped[entry.name] = str(err)
             continue
         entries.append(entry)
-    dataset = Dataset(root, manifest, entries, skipped, attrs)
     if verify == "full":
-        for entry in list(dataset.entries):
+        for entry in list(entries):
             try:
-                dataset.read_episode(entry.slot)
+                verify_episode_data(root / EPISODES_GROUP / entry.name, entry.checksum)
             except DataError as err:
                 skipped[entry.name] = str(err)
-        dataset = Dataset(root, manifest, [e for e in entries if e.name not in skipped], skipped, attrs)
+        entries = [e for e in entries if e.name not in skipped]
+    dataset = Dataset(root, manifest, entries, skipped, attrs)
     for name, reason in skipped.items():
         warnings.warn(f"skipping corrupt episode {name}: {reason}", CorruptEpisodeWarning, stacklevel=2)
     _check_image_sizes(dataset)

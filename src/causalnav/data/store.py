@@ -194,13 +194,30 @@ def check_episode_group(group_dir: Path) -> dict[str, Any]:
     return attrs
 
 
+def verify_episode_data(group_dir: Path, checksum: str) -> None:
+    """Full check of one episode group: decode every array and compare the episode's SHA-256
+    with ``checksum``; ``DataError`` saying what is wrong (a damaged chunk fails its CRC32C)."""
+    arrays = {}
+    for name in ARRAY_NAMES:
+        try:
+            arrays[name] = np.asarray(zarr.open_array(str(group_dir / name), mode="r", zarr_format=3)[...])
+        except Exception as err:  # any codec/IO failure means the stored chunk is damaged
+            raise DataError(f"{group_dir / name} cannot be decoded ({type(err).__name__}: {err})") from err
+    got = episode_checksum(arrays)
+    if got != checksum:
+        raise DataError(f"{group_dir}: checksum {got} differs from the stored {checksum}")
+
+
 class DatasetWriter:
     """Create a dataset folder or reopen it to resume.
 
     ``config`` (JSON-able dict: task, world, weather, image size, seed, ...) together with
     ``requested_episodes``, ``val_fraction`` and ``split_seed`` identify the dataset: reopening a
     folder with different values raises ``ConfigError`` naming the differences. A non-empty
-    folder that is not a causalnav dataset raises ``DataError``.
+    folder that is not a causalnav dataset raises ``DataError``. On reopening, every stored
+    episode is checked (``verify="full"``: decoded and compared with its SHA-256; ``"quick"``:
+    metadata and chunk files only) and one that fails is set aside in ``.corrupt/`` so that its
+    slot is collected again.
     """
 
     def __init__(
@@ -211,9 +228,13 @@ class DatasetWriter:
         requested_episodes: int,
         val_fraction: float = 0.2,
         split_seed: int = 0,
+        verify: str = "full",
     ) -> None:
         from causalnav import code_version
 
+        if verify not in ("quick", "full"):
+            raise ConfigError(f"verify={verify!r}; use 'quick' or 'full'")
+        self.verify = verify
         self.root = Path(root)
         json.dumps(config, allow_nan=False)  # must be JSON-able
         wanted = Manifest(
@@ -281,6 +302,8 @@ class DatasetWriter:
                 listed = self.manifest.episodes.get(entry.slot)
                 if listed is not None and listed != entry:
                     raise DataError(f"{gdir}: differs from its manifest entry {listed}")
+                if self.verify == "full":
+                    verify_episode_data(gdir, entry.checksum)
                 found[entry.slot] = entry
             except DataError as err:
                 dest = self.root / CORRUPT_DIR / f"{gdir.name}-{uuid.uuid4().hex[:8]}"

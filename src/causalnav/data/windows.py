@@ -32,7 +32,8 @@ class WindowDataset(TorchDataset[tuple[torch.Tensor, torch.Tensor]]):
     """Windows of one split of a dataset folder, as a ``torch.utils.data.Dataset``.
 
     Args:
-        path: dataset folder (written by ``causalnav collect`` or :class:`DatasetWriter`).
+        path: dataset folder (written by ``causalnav collect`` or :class:`DatasetWriter`), or a
+            :class:`~causalnav.data.reader.Dataset` already opened (then ``verify`` is unused).
         split: ``"train"`` or ``"val"``.
         window: steps per item (records read: ``window + 1``), default 64.
         stride: records between window starts, default 1 (dense).
@@ -46,7 +47,7 @@ class WindowDataset(TorchDataset[tuple[torch.Tensor, torch.Tensor]]):
 
     def __init__(
         self,
-        path: str | os.PathLike[str],
+        path: str | os.PathLike[str] | Dataset,
         split: str = "train",
         window: int = DEFAULT_WINDOW,
         stride: int | None = None,
@@ -63,7 +64,7 @@ class WindowDataset(TorchDataset[tuple[torch.Tensor, torch.Tensor]]):
         stride = 1 if stride is None else stride
         if not isinstance(stride, int) or stride < 1:
             raise ConfigError(f"stride={stride!r}; use a positive number of records, e.g. 1 or 64")
-        self.dataset: Dataset = open_dataset(path, verify=verify)
+        self.dataset: Dataset = path if isinstance(path, Dataset) else open_dataset(path, verify=verify)
         self.split, self.window, self.stride = split, window, stride
         self.slots = self._split_slots(val_fraction, split_seed)
         self._labels: dict[int, np.ndarray] = {}

@@ -7,10 +7,23 @@ from torch import nn
 
 from causalnav.errors import ConfigError
 
-__all__ = ["CONV_LAYERS", "ConvHead", "conv_output_shape"]
+__all__ = ["CONV_LAYERS", "MIN_IMAGE_SIZE", "ConvHead", "conv_output_shape"]
 
 #: (filters, kernel, stride) of the four conv layers (paper, "Network Architectures").
 CONV_LAYERS: tuple[tuple[int, int, int], ...] = ((16, 5, 3), (32, 3, 2), (64, 2, 2), (8, 2, 2))
+
+
+def _output_side(image_size: int) -> int:
+    size = image_size
+    for _, kernel, stride in CONV_LAYERS:
+        size = (size - kernel) // stride + 1
+        if size < 1:
+            return 0
+    return size
+
+
+#: The smallest even image side the conv head takes, px (the camera renders even sizes).
+MIN_IMAGE_SIZE = next(n for n in range(2, 1024, 2) if _output_side(n) >= 1)
 
 
 def conv_output_shape(image_size: int) -> tuple[int, int, int]:
@@ -19,13 +32,12 @@ def conv_output_shape(image_size: int) -> tuple[int, int, int]:
     256 -> (8, 10, 10) = 800 features; 128 -> (8, 5, 5); 64 -> (8, 2, 2). Raises ConfigError if
     the image is too small for the four layers.
     """
-    size = image_size
-    for _, kernel, stride in CONV_LAYERS:
-        size = (size - kernel) // stride + 1
-        if size < 1:
-            raise ConfigError(
-                f"image_size {image_size} is too small for the conv head; use at least 32 pixels"
-            )
+    size = _output_side(image_size)
+    if size < 1:
+        raise ConfigError(
+            f"image_size {image_size} is too small for the models' conv head; use an image side "
+            f"of at least {MIN_IMAGE_SIZE} px (e.g. 64, 128, 256)"
+        )
     return CONV_LAYERS[-1][0], size, size
 
 

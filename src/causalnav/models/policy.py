@@ -102,6 +102,13 @@ class Policy(nn.Module):
         self._check_images(image, 4, "(B, 3, H, W)")
         return self.runner.step(self.encode(image), state, dt)
 
+    def apply_constraints(self) -> None:
+        """Project the weights back into their allowed range after an optimiser step (cells
+        with explicit constraints define ``apply_weight_constraints``; the others need none)."""
+        for module in self.modules():
+            if module is not self and hasattr(module, "apply_weight_constraints"):
+                module.apply_weight_constraints()
+
     def num_parameters(self) -> dict[str, int]:
         """Trainable parameter counts: conv head, projection, cell, total."""
 

@@ -87,8 +87,9 @@ def _world_from_env_id(env_id: Any) -> str | None:
     return name.lower() or None
 
 
-def read_dataset_info(path: str | os.PathLike[str], val_fraction: float | None = None) -> DatasetInfo:
-    """Open a dataset folder and describe it; ``DataError`` when it is not a dataset.
+def read_dataset_info(path: str | os.PathLike[str] | Any, val_fraction: float | None = None) -> DatasetInfo:
+    """Describe a dataset folder (a path, or a :class:`~causalnav.data.reader.Dataset` already
+    opened); ``DataError`` when it is not a dataset.
 
     ``val_fraction`` re-splits the episodes (seeded, by episode, as ``WindowDataset`` does);
     ``None`` keeps the split stored in the manifest.
@@ -98,10 +99,10 @@ def read_dataset_info(path: str | os.PathLike[str], val_fraction: float | None =
     ``env_id`` such as ``causalnav/Forest-v0``).
     """
     from causalnav.data.manifest import assign_splits
-    from causalnav.data.reader import open_dataset
+    from causalnav.data.reader import Dataset, open_dataset
 
-    root = Path(path).expanduser().resolve()
-    dataset = open_dataset(root)
+    dataset = path if isinstance(path, Dataset) else open_dataset(Path(path).expanduser().resolve())
+    root = Path(dataset.root).expanduser().resolve()
     if not dataset.entries:
         raise DataError(f"{root} holds no readable episode; collect some with `causalnav collect`")
     config = dataset.config
@@ -175,9 +176,11 @@ class WindowDataModule(pl.LightningDataModule):
     seeded the same way), validation keeps the stored order.
     """
 
-    def __init__(self, config: TrainConfig, info: DatasetInfo) -> None:
+    def __init__(self, config: TrainConfig, info: DatasetInfo, dataset: Any = None) -> None:
         super().__init__()
         self.config, self.info = config, info
+        #: the opened (and verified) dataset, shared by both splits; None: open ``info.path``
+        self.dataset = dataset
         self.train_set: Dataset[Any] | None = None
         self.val_set: Dataset[Any] | None = None
 
@@ -186,7 +189,7 @@ class WindowDataModule(pl.LightningDataModule):
 
         config = self.config
         stride = config.stride if split == "train" else (config.val_stride or config.window)
-        windows = WindowDataset(self.info.path, split, window=config.window, stride=stride,
+        windows = WindowDataset(self.dataset or self.info.path, split, window=config.window, stride=stride,
                                 val_fraction=config.val_fraction, in_memory=config.in_memory)
         if len(windows) == 0:
             raise DataError(f"the {split!r} split of {self.info.path} yields no "

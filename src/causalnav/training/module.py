@@ -99,6 +99,10 @@ class PolicyModule(pl.LightningModule):
         self._val_count += float(count)
         self._val_windows += batch[0].shape[0]
 
+    def optimizer_step(self, *args: Any, **kwargs: Any) -> None:
+        super().optimizer_step(*args, **kwargs)
+        self.policy.apply_constraints()  # e.g. the LTC's clipping without implicit constraints
+
     def configure_optimizers(self) -> torch.optim.Optimizer:
         return torch.optim.Adam(self.policy.parameters(), lr=self.config.lr, betas=self.config.betas)
 

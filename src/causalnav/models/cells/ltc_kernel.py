@@ -40,6 +40,8 @@ from typing import NamedTuple
 
 import torch
 
+from causalnav.errors import ConfigError
+
 from causalnav.models.cells.ltc_source import SOURCE as _SOURCE
 
 __all__ = [
@@ -289,14 +291,18 @@ def ltc_recurrence(
     eps: float,
     backend: str = "auto",
 ) -> torch.Tensor:
-    """Dispatch: ``backend`` ``"kernel"``, ``"torch"`` or ``"auto"`` (the kernel when it builds).
+    """Dispatch: ``backend`` ``"kernel"``, ``"torch"`` or ``"auto"``.
 
-    The kernel runs on the host: tensors on another device (a GPU) are copied to the CPU and
-    the results back (for the paper's sizes a few hundred kB per call), which for this small,
-    strictly sequential recurrence is faster than thousands of tiny GPU kernel launches.
-    Half-precision inputs are computed in float32 and returned in their own dtype.
+    The C++ kernel is a CPU kernel: ``"auto"`` uses it for CPU tensors when it builds, and the
+    PyTorch ops for tensors on any other device (a GPU), so nothing is copied to the host and
+    back on every call; ``"kernel"`` with tensors off the CPU is an error. Half-precision inputs
+    are computed in float32 by the kernel and returned in their own dtype.
     """
-    use_kernel = backend == "kernel" or (backend == "auto" and kernel_available())
+    on_cpu = u.device.type == "cpu"
+    if backend == "kernel" and not on_cpu:
+        raise ConfigError(f"the fast LTC kernel runs on the CPU, these tensors are on {u.device}; "
+                          "use backend='auto' or 'torch' there")
+    use_kernel = backend == "kernel" or (backend == "auto" and on_cpu and kernel_available())
     if use_kernel:
         if _get_library() is None:
             raise RuntimeError(f"the fast LTC kernel is unavailable: {_load_error}")

@@ -74,8 +74,13 @@ def train(config: TrainConfig, *, callbacks: Sequence[pl.Callback] = ()) -> Path
     that is not a dataset or whose episodes are shorter than ``window + 1`` records, and
     :class:`~causalnav.training.module.NonFiniteLossError` when the loss stops being finite.
     """
+    from causalnav.data.reader import open_dataset
+
     get_head(config.model)  # unknown model name -> ConfigError listing the known ones
-    info = read_dataset_info(config.data, config.val_fraction)
+    # decode and check every episode once, before the first epoch: a corrupt one is skipped
+    # with a CorruptEpisodeWarning here instead of failing a read in the middle of an epoch
+    dataset = open_dataset(config.data, verify="full")
+    info = read_dataset_info(dataset, config.val_fraction)
     info.check_window(config.window)
     run_dir = run_dir_for(config, info)
     last = run_dir / LAST
@@ -108,7 +113,7 @@ def train(config: TrainConfig, *, callbacks: Sequence[pl.Callback] = ()) -> Path
                            "dataset": info.to_dict(), "code_version": meta["code_version"]})
 
     module = PolicyModule(config, policy, meta)
-    datamodule = WindowDataModule(config, info)
+    datamodule = WindowDataModule(config, info, dataset)
     try:
         with warnings.catch_warnings():
             # the run folder already holds config.json (and last.ckpt when resuming): expected
