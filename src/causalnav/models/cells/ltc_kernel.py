@@ -41,7 +41,6 @@ from typing import NamedTuple
 import torch
 
 from causalnav.errors import ConfigError
-
 from causalnav.models.cells.ltc_source import SOURCE as _SOURCE
 
 __all__ = [
