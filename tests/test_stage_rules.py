@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "causalnav"
-SHARED = {"errors", "geometry", "_version", "__main__", "__init__"}
+SHARED = {"errors", "geometry", "parallel", "_version", "__main__", "__init__"}
 STAGES = sorted(p.name for p in SRC.iterdir() if p.is_dir() and (p / "__init__.py").is_file())
 MODULE_NAME = re.compile(r"^causalnav(\.[A-Za-z_][A-Za-z0-9_]*)+")
 

@@ -18,8 +18,10 @@ def collect_command(
     image_size: Annotated[int, typer.Option(help="Square image side in pixels (64, 128, 256).")] = 128,
     weather: Annotated[str, typer.Option(help="Weather id or alias (clear, fog, light-rain, heavy-rain, ...).")] = "clear",
     max_attempts: Annotated[int, typer.Option(min=1, help="Attempts per slot before the collection fails.")] = 20,
-    val_fraction: Annotated[float, typer.Option(help="Share of episodes in the validation split.")] = 0.2,
-    ray_address: Annotated[str | None, typer.Option(help="Run on this Ray cluster (needs `pip install ray`; every node must see --out).")] = None,
+    val_fraction: Annotated[float, typer.Option(help="Share of episodes in the validation split (chooses the epoch).")] = 0.2,
+    test_fraction: Annotated[float, typer.Option(help="Share of episodes held out for the test split (0: none).")] = 0.2,
+    yaw: Annotated[str, typer.Option(help="Expert's heading while recording: target (faces the marker, the paper's) or velocity (follows its motion; for the free protocol).")] = "target",
+    ray_address: Annotated[str | None, typer.Option(help="Run on Ray: 'local' starts one on this machine, else a cluster address (pip install -e '.[cluster]'; every node must see --out).")] = None,
     progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
 ) -> None:
     """Collect expert episodes into OUT; rerun the same command to resume after an interruption."""
@@ -32,7 +34,9 @@ def collect_command(
     config = CollectConfig(
         task=task, world=world, episodes=episodes, seed=seed, image_size=image_size,
         weather=weather, out=out, workers=workers, max_attempts=max_attempts,
-        val_fraction=val_fraction, ray_address=ray_address, progress=progress,
+        val_fraction=val_fraction, test_fraction=test_fraction, ray_address=ray_address,
+        progress=progress,
+        expert={"yaw": yaw},
     )
     root = collect(config)
     summary = dataset_summary(root, labels=False)

@@ -6,7 +6,7 @@ fills the slot. A slot's content therefore depends only on the config, never on 
 workers, their scheduling or on interruptions: rerunning the same command skips the finished
 slots and ends with the episodes, bit for bit, that one uninterrupted run makes.
 
-Workers (``ProcessPoolExecutor`` with the "spawn" context, or Ray tasks when ``ray_address`` is
+Workers (:func:`causalnav.parallel.run_jobs`: processes, or Ray tasks when ``ray_address`` is
 given) fly a slot and write its episode group themselves (atomically); the main process is the
 only one writing the manifest.
 """
@@ -15,11 +15,9 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
-import multiprocessing
 import time
 from collections import Counter
-from collections.abc import Callable, Iterator
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -33,13 +31,13 @@ from causalnav.data.manifest import (
 )
 from causalnav.data.store import DatasetWriter, write_episode_group
 from causalnav.errors import ConfigError, DataError
+from causalnav.parallel import check_workers, run_jobs
 
 #: The expert, recorded through the rollout loop (:func:`causalnav.data.record.fly_expert_episode`),
 #: unless ``CollectConfig.pilot`` names another ``module:function`` with that signature.
 DEFAULT_PILOT = "expert"
 #: What datasets written before the tasks stage store for the same expert (read as "expert").
 LEGACY_DEFAULT_PILOT = "causalnav.expert.pilot:fly_expert_episode"
-MAX_WORKERS = 256
 
 
 def _env_id(world: str) -> str:
@@ -101,7 +99,9 @@ class CollectConfig:
     ``seed``: dataset seed (episode seeds derive from it); ``image_size``: square image side, px;
     ``weather``: weather id or alias (``clear``, ``fog``, ...); ``out``: dataset folder;
     ``workers``: parallel processes; ``max_attempts``: attempts per slot before giving up;
-    ``val_fraction``: share of episodes in the validation split; ``expert``: ``ExpertConfig`` or
+    ``val_fraction``: share of episodes in the validation split (chooses the epoch);
+    ``test_fraction``: share held out for the test split (never trained on nor used to choose
+    the epoch; at least 1 episode of 3 or more); ``expert``: ``ExpertConfig`` or
     its dict (``None``: its defaults); ``ray_address``: run on a Ray cluster instead of local processes
     (all nodes must see ``out``); ``progress``: show a progress bar; ``pilot``: the expert
     function as ``module:function``.
@@ -117,6 +117,7 @@ class CollectConfig:
     workers: int = 1
     max_attempts: int = 20
     val_fraction: float = 0.2
+    test_fraction: float = 0.2
     expert: Any = None
     ray_address: str | None = None
     progress: bool = True
@@ -130,15 +131,14 @@ class CollectConfig:
                 raise ConfigError(f"{name}={value!r} must be an integer")
         if self.episodes < 1:
             raise ConfigError(f"episodes={self.episodes}; ask for at least 1 episode")
-        if not 1 <= self.workers <= MAX_WORKERS:
-            raise ConfigError(f"workers={self.workers}; use 1..{MAX_WORKERS} processes")
+        check_workers(self.workers)
         if self.max_attempts < 1:
             raise ConfigError(f"max_attempts={self.max_attempts}; use at least 1 attempt per slot")
         if self.seed < 0:
             raise ConfigError(f"seed={self.seed}; use a non-negative integer")
         if self.image_size < 8 or self.image_size % 2:
             raise ConfigError(f"image_size={self.image_size}; use an even size >= 8 px (64, 128, 256)")
-        validate_split_settings(self.val_fraction)
+        validate_split_settings(self.val_fraction, self.test_fraction)
         object.__setattr__(self, "out", Path(self.out))
         object.__setattr__(self, "env_id", _env_id(self.world))
         object.__setattr__(self, "weather", _resolve_weather(self.weather))
@@ -228,43 +228,6 @@ def fly_slot(job: SlotJob) -> SlotResult:
     return SlotResult(job.slot, None, tuple(reasons), None, time.perf_counter() - start)
 
 
-def _run_local(jobs: list[SlotJob], workers: int) -> Iterator[SlotResult]:
-    if workers == 1:
-        for job in jobs:
-            yield fly_slot(job)
-        return
-    ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        pending: set[Future[SlotResult]] = {pool.submit(fly_slot, job) for job in jobs}
-        try:
-            while pending:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for fut in done:
-                    yield fut.result()
-        finally:
-            for fut in pending:
-                fut.cancel()
-
-
-def _run_ray(jobs: list[SlotJob], address: str) -> Iterator[SlotResult]:
-    try:
-        import ray  # type: ignore[import-not-found]
-    except ImportError as err:
-        raise ConfigError(
-            f"--ray-address {address!r} needs Ray, which is not installed: `pip install ray`"
-        ) from err
-    ray.init(address=address, ignore_reinit_error=True)
-    remote = ray.remote(fly_slot)
-    refs = [remote.remote(job) for job in jobs]
-    try:
-        while refs:
-            done, refs = ray.wait(refs, num_returns=1)
-            yield ray.get(done[0])
-    finally:
-        for ref in refs:
-            ray.cancel(ref)
-
-
 def _failure(config: CollectConfig, result: SlotResult) -> ConfigError:
     counts = ", ".join(f"{r} x{n}" for r, n in Counter(result.reasons).most_common())
     return ConfigError(
@@ -275,8 +238,9 @@ def _failure(config: CollectConfig, result: SlotResult) -> ConfigError:
 
 
 def _stored_config(config: CollectConfig) -> dict[str, Any]:
-    """``config.dataset_config()``, keeping the legacy name of the same expert when the folder
-    already holds a dataset that stores it (so such a dataset resumes)."""
+    """``config.dataset_config()``, in the form a dataset already in the folder stores it when
+    that is the same collection written by an older causalnav (the expert's legacy name, expert
+    settings added since at their defaults), so such a dataset resumes."""
     wanted = config.dataset_config()
     if wanted["pilot"] == DEFAULT_PILOT and manifest_path(config.out).is_file():
         try:
@@ -285,6 +249,13 @@ def _stored_config(config: CollectConfig) -> dict[str, Any]:
             return wanted
         if stored.get("pilot") == LEGACY_DEFAULT_PILOT:
             wanted["pilot"] = LEGACY_DEFAULT_PILOT
+        # expert settings added since (yaw rule, ...) match a stored config without them when
+        # they keep their defaults: the same expert flew
+        defaults = _as_dict(_default_expert())
+        old, new = stored.get("expert"), wanted["expert"]
+        if isinstance(old, dict):
+            wanted["expert"] = {k: v for k, v in new.items()
+                                if k in old or k not in defaults or v != defaults[k]}
     return wanted
 
 
@@ -298,7 +269,8 @@ def collect(config: CollectConfig) -> Path:
 
     expert = config.resolved_expert()
     writer = DatasetWriter(config.out, _stored_config(config), requested_episodes=config.episodes,
-                           val_fraction=config.val_fraction, split_seed=config.seed)
+                           val_fraction=config.val_fraction, split_seed=config.seed,
+                           test_fraction=config.test_fraction)
     todo = [k for k in range(config.episodes) if k not in writer.finished_slots]
     jobs = [
         SlotJob(root=str(config.out), slot=k, seed=config.seed, env_id=config.env_id,
@@ -307,8 +279,7 @@ def collect(config: CollectConfig) -> Path:
                 pilot=config.pilot)
         for k in todo
     ]
-    results = (_run_ray(jobs, config.ray_address) if config.ray_address
-               else _run_local(jobs, config.workers))
+    results = run_jobs(fly_slot, jobs, config.workers, config.ray_address)
     with CollectProgress(total=config.episodes, done=config.episodes - len(todo),
                          enabled=config.progress) as progress:
         for result in results:

@@ -28,6 +28,7 @@ from causalnav.geometry import bearing
 from causalnav.planning.planner import TARGET_OCCUPIED, PlannerConfig, Visibility, plan_path
 from causalnav.planning.pursuit import PurePursuit, PursuitConfig
 from causalnav.planning.voxel_map import MapConfig, VoxelMap
+from causalnav.tasks.commands import DEFAULT_YAW_RATE, check_yaw_rule, follow_velocity
 from causalnav.tasks.rollout import PATH_OCCUPIED, PilotAbort
 
 
@@ -52,6 +53,10 @@ class ExpertConfig:
             only when it is shorter by more than this fraction (hysteresis against dithering).
         max_accel: the commanded velocity changes by at most this much per second, m/s^2
             (smoother flight and labels; None: no limit). Hovering when blocked is immediate.
+        yaw: the heading rule while recording (:mod:`causalnav.tasks.commands`): ``"target"``
+            faces the task's marker (the paper's); ``"velocity"`` turns toward the commanded
+            motion at ``yaw_rate``, so the target drifts in view and the labels carry the turns.
+        yaw_rate: turn rate of the ``"velocity"`` rule, rad/s.
         planner: search settings.
     """
 
@@ -65,10 +70,13 @@ class ExpertConfig:
     frustum_margin_deg: float = 10.0
     switch_margin: float = 0.15
     max_accel: float | None = 3.0
+    yaw: str = "target"
+    yaw_rate: float = DEFAULT_YAW_RATE
     planner: PlannerConfig = field(default_factory=PlannerConfig)
 
     def __post_init__(self) -> None:
-        for name in ("speed", "lookahead_time", "min_lookahead", "timeout_s", "check_ahead"):
+        check_yaw_rule(self.yaw)
+        for name in ("speed", "lookahead_time", "min_lookahead", "timeout_s", "check_ahead", "yaw_rate"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ConfigError(f"ExpertConfig.{name}={value!r} must be a positive number")
@@ -249,14 +257,17 @@ class ExpertPilot:
         if hover:
             self.stats["hover_steps"] += 1
             self.last_command = np.zeros(3)  # stop at once (safety), not rate-limited
-            return np.array([0.0, 0.0, 0.0, self._yaw(pos)]), None
+            return np.array([0.0, 0.0, 0.0, self._yaw(pos, self.last_command)]), None
         _, vel = self.pursuit.step(pos)
         vel = self._limit_accel(vel)
-        return np.array([vel[0], vel[1], vel[2], self._yaw(pos)], dtype=np.float64), None
+        return np.array([vel[0], vel[1], vel[2], self._yaw(pos, vel)], dtype=np.float64), None
 
-    def _yaw(self, pos: NDArray[np.float64]) -> float:
-        """The heading command: face the task's marker (keep the heading when there is none or
-        it is right above)."""
+    def _yaw(self, pos: NDArray[np.float64], velocity: NDArray[np.float64]) -> float:
+        """The heading command of the yaw rule: ``"target"`` faces the task's marker (keeps the
+        heading when there is none or it is right above); ``"velocity"`` turns toward the
+        commanded ``velocity``."""
+        if self.cfg.yaw == "velocity":
+            return follow_velocity(float(self.env.yaw), velocity, 1.0 / self.rate, self.cfg.yaw_rate)
         face = self.task.face
         yaw = None if face is None else bearing(pos, face)
         return float(self.env.yaw) if yaw is None else yaw

@@ -87,13 +87,14 @@ class FlightSpec:
     Attributes:
         speed: the expert's cruise speed, m/s (the policy outputs a direction; this is its length).
         yaw: the expert's yaw rule while recording (``"target"``: faces the marker, the paper's;
-            ``"velocity"``: follows its own motion).
+            ``"velocity"``: follows its own motion), and yaw_rate its turn rate there, rad/s.
         control_rate_hz: the control and recording rate (one frame per step).
         task: the task it was trained on; world: its world kind; image_size: its frames' side, px.
     """
 
     speed: float
     yaw: str
+    yaw_rate: float
     control_rate_hz: float
     task: str
     world: str
@@ -123,12 +124,12 @@ def flight_spec(meta: dict[str, Any], path: Path | str = "checkpoint") -> Flight
     """The :class:`FlightSpec` of a checkpoint's metadata; ``DataError`` for a run trained before
     the flight settings were stored (retrain it)."""
     ds = meta.get("dataset", {})
-    missing = [k for k in ("speed", "yaw", "control_rate_hz") if k not in ds]
+    missing = [k for k in ("speed", "yaw", "yaw_rate", "control_rate_hz") if k not in ds]
     if missing:
         raise DataError(f"{path} does not record the flight settings {missing} of its dataset (it "
                         "was trained by an older causalnav); train it again to fly it")
     return FlightSpec(speed=float(ds["speed"]), yaw=str(ds["yaw"]),
-                      control_rate_hz=float(ds["control_rate_hz"]), task=str(ds["task"]),
+                      yaw_rate=float(ds["yaw_rate"]), control_rate_hz=float(ds["control_rate_hz"]), task=str(ds["task"]),
                       world=str(ds["world"]), image_size=int(meta["image_size"]))
 
 

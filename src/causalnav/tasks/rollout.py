@@ -34,11 +34,13 @@ TIMEOUT = "timeout"
 PATH_OCCUPIED = "path-occupied"
 #: placement failures of the tasks: no valid scenario in this world and start
 NO_TARGET, NO_OCCLUDED_TARGET, NO_PATH, NO_BLAZES = "no-target", "no-occluded-target", "no-path", "no-blazes"
+#: placement failure of ``static-detour``: no target in view with an obstacle on the straight path
+NO_DETOUR_TARGET = "no-detour-target"
 
 LOOP_REASONS = (SUCCESS, COLLISION, TIMEOUT)
 #: reasons a pilot gives up (:class:`PilotAbort`); the planner's are the expert's
 PILOT_ABORTS = (TARGET_OCCUPIED, UNREACHABLE, PATH_OCCUPIED)
-PLACEMENT_FAILURES = (NO_TARGET, NO_OCCLUDED_TARGET, NO_PATH, NO_BLAZES)
+PLACEMENT_FAILURES = (NO_TARGET, NO_OCCLUDED_TARGET, NO_PATH, NO_BLAZES, NO_DETOUR_TARGET)
 #: Every reason an :class:`Outcome` can carry.
 REASONS: tuple[str, ...] = LOOP_REASONS + PILOT_ABORTS + PLACEMENT_FAILURES
 
@@ -167,12 +169,12 @@ def _outcome(env: Any, pilot: Pilot, reason: str, steps: int, info: dict[str, An
     if world is not None and hasattr(world, "clearance"):
         clearance = float(np.min(world.clearance(path)))
     distance = info.get("distance")
-    dt = 1.0 / float(getattr(env, "control_rate_hz", 20))
+    rate = float(env.control_rate_hz)
     stats = dict(getattr(pilot, "stats", {}) or {})
     task = {k: v for k, v in info.items() if k in TASK_INFO_KEYS or k not in _ENV_INFO_KEYS}
     return Outcome(
         pilot=str(getattr(pilot, "name", type(pilot).__name__)), reason=reason, steps=steps,
-        sim_time=steps * dt, path_length=length, min_clearance=clearance,
+        sim_time=steps / rate, path_length=length, min_clearance=clearance,
         final_distance=None if distance is None or not math.isfinite(distance) else float(distance),
         task={k: _plain(v) for k, v in task.items()}, stats={k: _plain(v) for k, v in stats.items()},
     )

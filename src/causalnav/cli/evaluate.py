@@ -1,0 +1,69 @@
+"""`causalnav evaluate`: fly pilots closed loop; `causalnav table closed-loop`: the success table."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+
+def evaluate_command(
+    pilot: Annotated[list[str], typer.Option("--pilot", "-p", help="A run folder (runs/<task>-<world>/<model>/seed<k>) or expert, straight, forward; repeatable.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Evaluation folder (one sub-folder per pilot x protocol x world x cell).")] = Path("evals"),
+    task: Annotated[str, typer.Option(help="Task of the cell (static, static-detour, occlusion, chase, hiking).")] = "static",
+    weather: Annotated[str, typer.Option(help="Weather of the cell (clear, fog, light-rain, heavy-rain, ...).")] = "clear",
+    cells: Annotated[list[str] | None, typer.Option("--cells", help="Cells instead of --task/--weather: names (static-fog) or a set: paper (Table 4 + detour), table4, detour; repeatable.")] = None,
+    world: Annotated[str, typer.Option(help="World: forest or neighborhood.")] = "forest",
+    protocol: Annotated[str, typer.Option(help="paper: the yaw faces the marker (the authors' oracle); free: nothing from the simulator enters the command.")] = "paper",
+    trials: Annotated[int, typer.Option(help="Trials per pilot x cell (the paper: 50).")] = 10,
+    seed: Annotated[int, typer.Option(help="Evaluation seed: the same worlds and starts for every pilot.")] = 0,
+    workers: Annotated[int, typer.Option(help="Parallel worker processes (records do not depend on it).")] = 1,
+    video: Annotated[int, typer.Option(help="Write the first N flights of each pilot x cell as videos (and as a flights dataset).")] = 0,
+    image_size: Annotated[int | None, typer.Option(help="Camera side in px (default: each run's own; 32 for pilots that do not look).")] = None,
+    time_limit: Annotated[float, typer.Option(help="Simulated seconds per trial (the authors': 30).")] = 30.0,
+    max_attempts: Annotated[int, typer.Option(help="Attempts per trial whose task placement may fail.")] = 20,
+    ray_address: Annotated[str | None, typer.Option(help="Run on Ray: 'local' or a cluster address (pip install -e '.[cluster]').")] = None,
+    progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
+) -> None:
+    """Fly pilots through closed-loop cells; rerun the same command to resume or reuse."""
+    from rich.console import Console
+
+    from causalnav.evaluation import EvalConfig, evaluate
+    from causalnav.evaluation.table import build_closed_loop_table
+
+    config = EvalConfig(
+        pilots=tuple(pilot), cells=tuple(cells) if cells else (f"{task}-{weather}",), world=world,
+        protocol=protocol, trials=trials, seed=seed, workers=workers, out=out, video=video,
+        image_size=image_size, time_limit_s=time_limit, max_attempts=max_attempts,
+        ray_address=ray_address, progress=progress,
+    )
+    root = evaluate(config)
+    console = Console()
+    for table in build_closed_loop_table(root).rich_tables():
+        console.print(table)
+    console.print(f"records under {root}; `causalnav table closed-loop {root}` writes the tables")
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``evaluate`` and ``table closed-loop``."""
+    from causalnav.cli.table import table_app
+
+    app.command("evaluate")(evaluate_command)
+
+    @table_app.command("closed-loop")
+    def closed_loop_command(
+        evals: Annotated[Path, typer.Argument(help="Evaluation folder written by causalnav evaluate.")] = Path("evals"),
+        out: Annotated[Path | None, typer.Option("--out", "-o", help="Folder for closed_loop.md/.csv/.png (default: EVALS).")] = None,
+    ) -> None:
+        """Success per pilot x cell with 95% Wilson intervals, beside the paper's Table 4."""
+        from rich.console import Console
+
+        from causalnav.evaluation.table import build_closed_loop_table
+
+        table = build_closed_loop_table(evals)
+        console = Console()
+        for rich_table in table.rich_tables():
+            console.print(rich_table)
+        written = table.write(out if out is not None else evals)
+        console.print("wrote " + ", ".join(str(p) for p in written))

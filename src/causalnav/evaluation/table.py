@@ -1,0 +1,216 @@
+"""The closed-loop table (the paper's Table 4) from an evaluation folder, with its baselines.
+
+:func:`build_closed_loop_table` reads every cell folder under an evaluation folder (written by
+:func:`causalnav.evaluation.evaluate`) and gives, per protocol and world, the success rate of
+each pilot in each cell with its 95% Wilson interval and n. Trained runs are grouped by model
+(their seeds' trials pooled, the number of seeds shown); the expert and the blind baselines are
+rows of their own; the paper's number (n = 50) stands beside each model. A cell flown by fewer
+trials than asked is marked as partial.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from causalnav.errors import DataError
+from causalnav.evaluation.cells import PAPER_CELLS, PAPER_N, PAPER_SUCCESS
+from causalnav.evaluation.evaluate import RECORDS_FILE, SETTINGS_FILE, read_records
+from causalnav.evaluation.pilots import BASELINES
+from causalnav.evaluation.stats import wilson_interval
+
+PILOT_ORDER = ("expert", "straight", "forward", "cnn", "lstm", "odernn", "ctgru", "ncp", "cfc", "wired-cfc")
+TITLES = {"expert": "Expert (ceiling)", "straight": "Straight at target (blind)",
+          "forward": "Forward (ignores image)", "cnn": "CNN", "lstm": "LSTM", "odernn": "ODE-RNN",
+          "ctgru": "CT-GRU", "ncp": "NCP", "cfc": "CfC", "wired-cfc": "Wired CfC"}
+CSV_COLUMNS = ("protocol", "world", "cell", "row", "pilots", "n", "successes", "success",
+               "low", "high", "paper", "paper_n", "partial")
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One pilot row in one cell: pooled trials of its pilots (seeds)."""
+
+    successes: int
+    n: int
+    pilots: tuple[str, ...]
+    partial: bool = False
+
+    @property
+    def rate(self) -> float:
+        return self.successes / self.n if self.n else float("nan")
+
+    @property
+    def interval(self) -> tuple[float, float]:
+        return wilson_interval(self.successes, self.n)
+
+    def text(self) -> str:
+        lo, hi = self.interval
+        star = "*" if self.partial else ""
+        return f"{100 * self.rate:.0f}% [{100 * lo:.0f}, {100 * hi:.0f}] n={self.n}{star}"
+
+
+@dataclass
+class ClosedLoopTable:
+    """``entries[(protocol, world, cell, row)]``; rows are baseline names or model names."""
+
+    entries: dict[tuple[str, str, str, str], Entry] = field(default_factory=dict)
+
+    def groups(self) -> list[tuple[str, str]]:
+        return sorted({(p, w) for p, w, _, _ in self.entries})
+
+    def cells(self, protocol: str, world: str) -> list[str]:
+        found = {c for p, w, c, _ in self.entries if (p, w) == (protocol, world)}
+        return [c for c in PAPER_CELLS if c in found] + sorted(found - set(PAPER_CELLS))
+
+    def rows(self, protocol: str, world: str) -> list[str]:
+        found = {r for p, w, _, r in self.entries if (p, w) == (protocol, world)}
+        return [r for r in PILOT_ORDER if r in found] + sorted(found - set(PILOT_ORDER))
+
+    def grid(self, protocol: str, world: str) -> tuple[list[str], list[list[str]]]:
+        """Header and rows of one protocol x world table (``ours (paper)`` for the models)."""
+        cells = self.cells(protocol, world)
+        header = ["Pilot", *cells]
+        body = []
+        for row in self.rows(protocol, world):
+            seeds = {len(e.pilots) for (p, w, _, r), e in self.entries.items() if (p, w, r) == (protocol, world, row)}
+            title = TITLES.get(row, row) + (f" ({max(seeds)} seeds)" if row not in BASELINES and max(seeds) > 1 else "")
+            line = [title]
+            for cell in cells:
+                entry = self.entries.get((protocol, world, cell, row))
+                text = entry.text() if entry else "-"
+                paper = PAPER_SUCCESS.get(row, {}).get(cell)
+                line.append(text + (f" ({paper}%)" if paper is not None else ""))
+            body.append(line)
+        return header, body
+
+    def markdown(self) -> str:
+        parts = ["# Closed-loop success (paper Table 4)", "",
+                 "Success in percent with the 95% Wilson interval and n (trials, seeds pooled); the "
+                 f"paper's number (n={PAPER_N}) in parentheses. `*`: fewer trials than asked so far. "
+                 "Expert: the ceiling; straight: flies at the target's true position (needs no "
+                 "vision); forward: the heading frame's forward direction (what a network that "
+                 "ignores its image does)."]
+        for protocol, world in self.groups():
+            header, body = self.grid(protocol, world)
+            parts += ["", f"## Protocol `{protocol}`, {world}", "",
+                      "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+            parts += ["| " + " | ".join(row) + " |" for row in body]
+        return "\n".join(parts) + "\n"
+
+    def csv_rows(self) -> list[dict[str, Any]]:
+        out = []
+        for (protocol, world, cell, row), e in sorted(self.entries.items()):
+            lo, hi = e.interval
+            paper = PAPER_SUCCESS.get(row, {}).get(cell)
+            out.append({"protocol": protocol, "world": world, "cell": cell, "row": row,
+                        "pilots": " ".join(e.pilots), "n": e.n, "successes": e.successes,
+                        "success": round(e.rate, 6), "low": round(lo, 6), "high": round(hi, 6),
+                        "paper": "" if paper is None else paper / 100,
+                        "paper_n": "" if paper is None else PAPER_N, "partial": e.partial})
+        return out
+
+    def rich_tables(self) -> list[Any]:
+        from rich.table import Table
+
+        tables = []
+        for protocol, world in self.groups():
+            header, body = self.grid(protocol, world)
+            table = Table(title=f"closed-loop success, protocol {protocol}, {world}")
+            for col in header:
+                table.add_column(col)
+            for row in body:
+                table.add_row(*row)
+            tables.append(table)
+        return tables
+
+    def figure(self, path: Path) -> Path:
+        """Bars with 95% intervals per cell, one panel per protocol x world (PNG)."""
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        import numpy as np
+
+        groups = self.groups()
+        fig, axes = plt.subplots(len(groups), 1, figsize=(12, 3.6 * len(groups)), squeeze=False)
+        for ax, (protocol, world) in zip(axes[:, 0], groups, strict=True):
+            cells, rows = self.cells(protocol, world), self.rows(protocol, world)
+            width = 0.8 / max(1, len(rows))
+            for i, row in enumerate(rows):
+                x, y, lo, hi = [], [], [], []
+                for j, cell in enumerate(cells):
+                    e = self.entries.get((protocol, world, cell, row))
+                    if e is None:
+                        continue
+                    a, b = e.interval
+                    x.append(j + (i - (len(rows) - 1) / 2) * width)
+                    y.append(100 * e.rate)
+                    lo.append(max(0.0, 100 * (e.rate - a)))
+                    hi.append(max(0.0, 100 * (b - e.rate)))
+                ax.bar(x, y, width * 0.9, yerr=[lo, hi], capsize=2, label=TITLES.get(row, row),
+                       color=_color(row), hatch="//" if row in BASELINES else None,
+                       alpha=0.6 if row in BASELINES else 0.9)
+            ax.set_xticks(np.arange(len(cells)), cells, rotation=20, ha="right")
+            ax.set_ylim(0, 105)
+            ax.set_ylabel("success %")
+            ax.set_title(f"protocol {protocol}, {world} (bars: 95% Wilson intervals)")
+            ax.legend(fontsize=7, ncol=min(5, len(rows)))
+        fig.tight_layout()
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        return path
+
+    def write(self, out: Path) -> tuple[Path, Path, Path]:
+        """``closed_loop.md``, ``closed_loop.csv`` and ``closed_loop.png`` in ``out``."""
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        md = out / "closed_loop.md"
+        md.write_text(self.markdown())
+        path = out / "closed_loop.csv"
+        with path.open("w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=CSV_COLUMNS)
+            writer.writeheader()
+            writer.writerows(self.csv_rows())
+        return md, path, self.figure(out / "closed_loop.png")
+
+
+def _color(row: str) -> Any:
+    """The same colour for a pilot in every panel and figure."""
+    import matplotlib
+
+    cmap = matplotlib.colormaps["tab10"]
+    index = PILOT_ORDER.index(row) if row in PILOT_ORDER else len(PILOT_ORDER) + sum(map(ord, row))
+    return cmap(index % 10)
+
+
+def build_closed_loop_table(evals: str | Path) -> ClosedLoopTable:
+    """Read every cell folder under ``evals``; ``DataError`` when there is none."""
+    root = Path(evals)
+    if not root.is_dir():
+        raise DataError(f"{root} is not an evaluation folder; run causalnav evaluate --out {root}")
+    pooled: dict[tuple[str, str, str, str], list[tuple[str, dict[int, dict[str, Any]], int]]] = defaultdict(list)
+    for settings_path in sorted(root.rglob(SETTINGS_FILE)):
+        folder = settings_path.parent
+        settings = json.loads(settings_path.read_text())
+        if "cell" not in settings or not (folder / RECORDS_FILE).exists():
+            continue
+        records = read_records(folder)
+        row = settings["pilot"] if settings["pilot"] in BASELINES else settings.get("model", settings["pilot"])
+        key = (settings["protocol"], settings["world"], settings["cell"], row)
+        pooled[key].append((settings["pilot"], records, int(settings["trials"])))
+    if not pooled:
+        raise DataError(f"{root} holds no evaluated cell (no {SETTINGS_FILE} with {RECORDS_FILE}); "
+                        "run causalnav evaluate first")
+    table = ClosedLoopTable()
+    for key, parts in pooled.items():
+        successes = sum(bool(r["success"]) for _, recs, _ in parts for r in recs.values())
+        n = sum(len(recs) for _, recs, _ in parts)
+        partial = any(len(recs) < trials for _, recs, trials in parts)
+        table.entries[key] = Entry(successes, n, tuple(sorted(p for p, _, _ in parts)), partial)
+    return table

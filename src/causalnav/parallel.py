@@ -1,0 +1,82 @@
+"""Independent jobs (collection slots, evaluation trials) on worker processes or a Ray cluster.
+
+:func:`run_jobs` yields each job's result as it completes. ``workers == 1`` runs in this
+process; more use a ``ProcessPoolExecutor`` with the "spawn" context (no fork of a process that
+holds an OpenGL context); ``ray_address`` runs them as Ray tasks instead: ``"local"`` starts a
+Ray instance on this machine, anything else is a cluster address (``ray.init(address=...)``).
+Results carry their own job index, so the order of completion never matters to the caller.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from typing import Any, TypeVar
+
+from causalnav.errors import ConfigError
+
+J = TypeVar("J")
+R = TypeVar("R")
+
+#: Most worker processes one machine is asked for.
+MAX_WORKERS = 256
+
+
+def check_workers(workers: object) -> int:
+    """``workers`` as an int in 1..MAX_WORKERS, else ``ConfigError``."""
+    if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= MAX_WORKERS:
+        raise ConfigError(f"workers={workers!r}; use 1..{MAX_WORKERS} processes")
+    return workers
+
+
+def run_jobs(fn: Callable[[J], R], jobs: Sequence[J], workers: int = 1,
+             ray_address: str | None = None) -> Iterator[R]:
+    """``fn(job)`` for every job (``fn`` a module-level function, jobs picklable), yielded as
+    they complete; pending jobs are cancelled when the caller stops early or one raises."""
+    if ray_address:
+        yield from _run_ray(fn, jobs, ray_address, workers)
+        return
+    if workers == 1 or len(jobs) <= 1:
+        for job in jobs:
+            yield fn(job)
+        return
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx) as pool:
+        pending: set[Future[R]] = {pool.submit(fn, job) for job in jobs}
+        try:
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    yield fut.result()
+        finally:
+            for fut in pending:
+                fut.cancel()
+
+
+def _run_ray(fn: Callable[[J], R], jobs: Sequence[J], address: str, workers: int) -> Iterator[R]:
+    try:
+        import ray  # type: ignore[import-not-found]
+    except ImportError as err:
+        raise ConfigError(
+            f"--ray-address {address!r} needs Ray, which is not installed: "
+            "pip install -e '.[cluster]' (or pip install 'ray[default]')"
+        ) from err
+    kwargs: dict[str, Any] = {"ignore_reinit_error": True, "include_dashboard": False,
+                              "log_to_driver": False}
+    if address == "local":
+        kwargs["num_cpus"] = workers
+    try:
+        ray.init(address=address, **kwargs)
+    except ConnectionError as err:
+        raise ConfigError(f"no Ray cluster answers at {address!r} ({err}); start one with "
+                          "`ray start --head` or use --ray-address local") from err
+    remote = ray.remote(num_cpus=1)(fn)
+    refs = [remote.remote(job) for job in jobs]
+    try:
+        while refs:
+            done, refs = ray.wait(refs, num_returns=1)
+            yield ray.get(done[0])
+    finally:
+        for ref in refs:
+            ray.cancel(ref)
