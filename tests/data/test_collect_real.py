@@ -162,3 +162,12 @@ def test_scripts_exit_cleanly_with_nothing_on_stderr(tmp_path: Path) -> None:
     )
     done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0 and done.stderr == ""
+
+
+def test_collection_on_local_ray_equals_local_workers(reference: Path, tmp_path: Path) -> None:
+    out = collect(CollectConfig(task="static", world="forest", episodes=2, seed=3, image_size=32,
+                                weather="clear", out=tmp_path / "ray", workers=2, progress=False,
+                                ray_address="local"))
+    got, want = _tree(out), _tree(reference)
+    assert sorted(got) == sorted(want)
+    assert [k for k in got if got[k] != want[k]] == []

@@ -56,7 +56,6 @@ def test_records_do_not_depend_on_workers(baselines: Path, tmp_path: Path) -> No
 
 
 def test_records_on_local_ray_equal_local_workers(baselines: Path, tmp_path: Path) -> None:
-    pytest.importorskip("ray")
     ray = evaluate(EvalConfig(pilots=("straight",), trials=2, out=tmp_path, ray_address="local",
                               workers=2, progress=False))
     local = read_records(cell(baselines, "straight"))

@@ -39,6 +39,7 @@ import numpy as np
 
 from causalnav.errors import ConfigError
 from causalnav.evaluation.cells import Cell, resolve_cells
+from causalnav.evaluation.interventions import check_intervention, make_intervention
 from causalnav.evaluation.pilots import BASELINES, check_protocol, is_run_spec
 from causalnav.parallel import check_workers, run_jobs
 
@@ -53,7 +54,8 @@ BLIND_IMAGE_SIZE = 32
 SETTINGS_FILE, RECORDS_FILE, TABLE_FILE = "settings.json", "episodes.jsonl", "episodes.csv"
 RECORD_COLUMNS = ("pilot", "model", "run", "task", "world", "weather", "protocol", "seed", "trial",
                   "attempts", "episode_seed", "world_seed", "success", "reason", "steps",
-                  "sim_time", "path_length", "min_clearance", "final_distance")
+                  "sim_time", "path_length", "min_clearance", "final_distance", "intervention",
+                  "intervention_s", "retarget_s", "distractor_reached")
 
 
 def trial_seeds(seed: int, trial: int, attempt: int) -> tuple[int, int]:
@@ -80,6 +82,8 @@ class EvalConfig:
         image_size: camera side in px; None: each run's own, and 32 px for pilots that do not look.
         time_limit_s: simulated seconds per trial (the authors' configs: 30).
         max_attempts: attempts per trial whose placement may fail before the cell is refused.
+        intervention: None, ``move-target`` or ``distractor`` (see
+            :mod:`causalnav.evaluation.interventions`), at ``intervention_s`` seconds.
         progress: show a progress bar.
     """
 
@@ -95,6 +99,8 @@ class EvalConfig:
     image_size: int | None = None
     time_limit_s: float = 30.0
     max_attempts: int = 20
+    intervention: str | None = None
+    intervention_s: float = 2.0
     ray_address: str | None = None
     progress: bool = True
     env_id: str = field(init=False)
@@ -125,7 +131,10 @@ class EvalConfig:
 
             conv_output_shape(self.image_size)
         object.__setattr__(self, "env_id", _env_id(self.world))
-        resolve_cells(self.cells)  # unknown cells fail here
+        for cell in resolve_cells(self.cells):  # unknown cells fail here
+            check_intervention(self.intervention, cell.task)
+        if not self.intervention_s >= 0:
+            raise ConfigError(f"intervention_s={self.intervention_s!r}; give seconds >= 0")
 
     @property
     def world_kind(self) -> str:
@@ -160,6 +169,8 @@ class TrialJob:
     max_attempts: int
     time_limit_s: float
     video: bool
+    intervention: str | None = None
+    intervention_s: float = 2.0
 
 
 def resolve_pilot(spec: str, image_size: int | None, protocol: str) -> PilotSpec:
@@ -169,7 +180,7 @@ def resolve_pilot(spec: str, image_size: int | None, protocol: str) -> PilotSpec
     from causalnav.evaluation.pilots import PolicyPilot, load_policy_run
 
     run = load_policy_run(spec)
-    PolicyPilot(run, protocol)  # warns when the protocol does not match the data
+    PolicyPilot.from_run(run, protocol)  # warns when the protocol does not match the data
     size = int(run.policy.config.image_size)
     if image_size is not None and image_size != size:
         raise ConfigError(f"{spec} was built for {size}x{size} images, not {image_size}x{image_size}: "
@@ -185,14 +196,18 @@ def resolve_pilot(spec: str, image_size: int | None, protocol: str) -> PilotSpec
 
 def cell_settings(config: EvalConfig, pilot: PilotSpec, cell: Cell) -> dict[str, Any]:
     """What identifies the results of one pilot x cell (stored in ``settings.json``)."""
-    return {**pilot.identity, "task": cell.task, "weather": cell.weather, "cell": cell.name,
+    name = cell.name + (f"+{config.intervention}" if config.intervention else "")
+    return {**pilot.identity, "task": cell.task, "weather": cell.weather, "cell": name,
             "world": config.world_kind, "env_id": config.env_id, "protocol": config.protocol,
             "trials": config.trials, "seed": config.seed, "image_size": pilot.image_size,
-            "time_limit_s": config.time_limit_s, "max_attempts": config.max_attempts}
+            "time_limit_s": config.time_limit_s, "max_attempts": config.max_attempts,
+            "intervention": config.intervention,
+            "intervention_s": config.intervention_s if config.intervention else None}
 
 
-def cell_folder(out: Path, pilot: PilotSpec, protocol: str, world: str, cell: Cell) -> Path:
-    return out / pilot.key / protocol / world / cell.name
+def cell_folder(out: Path, pilot: PilotSpec, protocol: str, world: str, cell: Cell,
+                intervention: str | None = None) -> Path:
+    return out / pilot.key / protocol / world / (cell.name + (f"+{intervention}" if intervention else ""))
 
 
 def _open_cell(folder: Path, settings: dict[str, Any]) -> dict[int, dict[str, Any]]:
@@ -308,8 +323,11 @@ def fly_trial(job: TrialJob) -> dict[str, Any]:
         for attempt in range(job.max_attempts):
             episode_seed, world_seed = trial_seeds(job.seed, job.trial, attempt)
             recorder = EpisodeRecorder() if job.video else None
+            change = (make_intervention(job.intervention, episode_seed, at_s=job.intervention_s)
+                      if job.intervention else None)
+            observers = [o for o in (change, recorder) if o is not None]
             outcome = rollout(env, pilot, seed=episode_seed, options={"world_seed": world_seed},
-                              observers=[recorder] if recorder else [])
+                              observers=observers)
             if outcome.steps == 0 and env.unwrapped.task.failure is not None:
                 continue  # no valid scenario here: the next attempt, for every pilot alike
             record = {"folder": job.folder, "trial": job.trial, "attempts": attempt + 1, "episode_seed": episode_seed,
@@ -317,6 +335,8 @@ def fly_trial(job: TrialJob) -> dict[str, Any]:
                       "steps": outcome.steps, "sim_time": outcome.sim_time,
                       "path_length": outcome.path_length, "min_clearance": outcome.min_clearance,
                       "final_distance": outcome.final_distance}
+            if change is not None:
+                record.update(change.summary())
             if recorder is not None and outcome.steps > 0:
                 record["flight"] = _save_flight(job, env.unwrapped, recorder, outcome, episode_seed)
             return record
@@ -365,7 +385,8 @@ def evaluate(config: EvalConfig) -> Path:
     flights: dict[str, Any] = {}
     for pilot in pilots:
         for cell in cells:
-            folder = cell_folder(config.out, pilot, config.protocol, config.world_kind, cell)
+            folder = cell_folder(config.out, pilot, config.protocol, config.world_kind, cell,
+                                 config.intervention)
             settings = cell_settings(config, pilot, cell)
             done = _open_cell(folder, settings)
             folders[str(folder)] = (done, settings)
@@ -374,7 +395,8 @@ def evaluate(config: EvalConfig) -> Path:
                                                        pilot.image_size)
             jobs += [TrialJob(str(folder), pilot.spec, config.protocol, config.env_id, cell.task,
                               cell.weather, pilot.image_size, config.seed, k, config.max_attempts,
-                              config.time_limit_s, k < config.video)
+                              config.time_limit_s, k < config.video, config.intervention,
+                              config.intervention_s)
                      for k in range(config.trials) if k not in done]
     with EvalProgress(total=sum(config.trials for _ in folders), done=sum(len(d) for d, _ in folders.values()),
                       enabled=config.progress) as progress:

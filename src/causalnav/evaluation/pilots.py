@@ -106,44 +106,52 @@ class StraightPilot:
 
 
 class PolicyPilot(_Steering):
-    """A trained run flying closed loop: one frame per step, the hidden state carried.
+    """A trained policy flying closed loop: one frame per step, the hidden state carried.
 
     Args:
-        run: a :class:`~causalnav.models.LoadedRun` (see :func:`causalnav.models.load_run`).
+        policy: a :class:`~causalnav.models.Policy` (eval mode is set here).
+        flight: its :class:`~causalnav.models.FlightSpec` (speed, yaw rule, task, ...).
         protocol: ``"paper"`` or ``"free"``.
+        name: the pilot's name in records; source: where it came from (messages).
         device: torch device of the policy.
     """
 
-    def __init__(self, run: Any, protocol: str, device: str = "cpu") -> None:
-        flight = run.flight
+    def __init__(self, policy: Any, flight: Any, protocol: str, *, name: str = "policy",
+                 source: str = "the policy", device: str = "cpu") -> None:
         super().__init__(protocol, flight.speed, flight.yaw_rate)
-        self.run = run
         self.flight = flight
-        self.policy = run.policy.to(device).eval()
+        self.policy = policy.to(device).eval()
         self.device = device
-        self.name = run.name
+        self.name = name
+        self.source = source
         self.state: Any = None
         wanted = "velocity" if protocol == "free" else "target"
         if flight.yaw != wanted:
             warnings.warn(
-                f"{run.path.parent}: trained on data recorded with --yaw {flight.yaw}, flown under "
-                f"the {protocol!r} protocol (which matches --yaw {wanted}); its images and labels "
-                "carry another heading behaviour than it will see", ProtocolMismatchWarning, stacklevel=2)
+                f"{source}: trained on data recorded with --yaw {flight.yaw}, flown under the "
+                f"{protocol!r} protocol (which matches --yaw {wanted}); its images and labels carry "
+                "another heading behaviour than it will see", ProtocolMismatchWarning, stacklevel=2)
+
+    @classmethod
+    def from_run(cls, run: Any, protocol: str, device: str = "cpu") -> PolicyPilot:
+        """From a :class:`~causalnav.models.LoadedRun` (see :func:`causalnav.models.load_run`)."""
+        return cls(run.policy, run.flight, protocol, name=run.name, source=str(run.path.parent),
+                   device=device)
 
     def reset(self, env: Any, obs: dict[str, np.ndarray], info: dict[str, Any]) -> None:
         super().reset(env, obs, info)
         size = int(obs["image"].shape[0])
         want = int(self.policy.config.image_size)
         if size != want:
-            raise ConfigError(f"{self.run.path.parent} takes {want}x{want} images but the env renders "
+            raise ConfigError(f"{self.source} takes {want}x{want} images but the env renders "
                               f"{size}x{size}; evaluate with --image-size {want}")
         task = getattr(getattr(env, "task", None), "name", None)
         world = getattr(env, "world_kind", None)
         if task is not None and task != self.flight.task and not task.startswith(self.flight.task + "-"):
-            warnings.warn(f"{self.run.path.parent} was trained on the {self.flight.task!r} task and "
+            warnings.warn(f"{self.source} was trained on the {self.flight.task!r} task and "
                           f"flies {task!r}", TaskMismatchWarning, stacklevel=2)
         elif world is not None and world != self.flight.world:
-            warnings.warn(f"{self.run.path.parent} was trained in the {self.flight.world!r} world and "
+            warnings.warn(f"{self.source} was trained in the {self.flight.world!r} world and "
                           f"flies in {world!r}", TaskMismatchWarning, stacklevel=2)
         self.state = None
 
@@ -186,4 +194,4 @@ def make_pilot(spec: str, protocol: str, *, expert: Any = None, device: str = "c
         return StraightPilot(BASELINE_SPEED)
     if spec == "forward":
         return ForwardPilot(protocol, BASELINE_SPEED)
-    return PolicyPilot(load_policy_run(spec), protocol, device=device)
+    return PolicyPilot.from_run(load_policy_run(spec), protocol, device=device)

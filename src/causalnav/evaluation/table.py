@@ -33,12 +33,27 @@ CSV_COLUMNS = ("protocol", "world", "cell", "row", "pilots", "n", "successes", "
 
 @dataclass(frozen=True)
 class Entry:
-    """One pilot row in one cell: pooled trials of its pilots (seeds)."""
+    """One pilot row in one cell: pooled trials of its pilots (seeds); ``records`` are the
+    trials themselves (for the intervention measures)."""
 
     successes: int
     n: int
     pilots: tuple[str, ...]
     partial: bool = False
+    records: tuple[dict[str, Any], ...] = ()
+
+    def intervention_text(self) -> str:
+        """The intervention's own measures: re-targeting time or distractor visits."""
+        applied = [r for r in self.records if r.get("intervention_s") is not None]
+        if not applied:
+            return "-"
+        kind = applied[0].get("intervention")
+        if kind == "move-target":
+            times = sorted(r["retarget_s"] for r in applied if r.get("retarget_s") is not None)
+            median = f"{times[len(times) // 2]:.2f} s" if times else "never"
+            return f"faced the new target in {len(times)}/{len(applied)}, median {median}"
+        reached = sum(bool(r.get("distractor_reached")) for r in applied)
+        return f"reached the distractor in {reached}/{len(applied)}"
 
     @property
     def rate(self) -> float:
@@ -100,6 +115,19 @@ class ClosedLoopTable:
             parts += ["", f"## Protocol `{protocol}`, {world}", "",
                       "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
             parts += ["| " + " | ".join(row) + " |" for row in body]
+        interventions = sorted({(p, w, c) for p, w, c, _ in self.entries if "+" in c})
+        if interventions:
+            parts += ["", "## Interventions", "",
+                      "The scene changes 2 s into the flight (`move-target`: the target jumps to a "
+                      "new place in view; `distractor`: a second red cube beside it). Success "
+                      "counts the (new or true) target only.", "",
+                      "| Protocol | World | Cell | Pilot | Success | Measure |", "|---|---|---|---|---|---|"]
+            for protocol, world, cell in interventions:
+                for row in self.rows(protocol, world):
+                    entry = self.entries.get((protocol, world, cell, row))
+                    if entry is not None:
+                        parts.append(f"| {protocol} | {world} | {cell} | {TITLES.get(row, row)} | "
+                                     f"{entry.text()} | {entry.intervention_text()} |")
         return "\n".join(parts) + "\n"
 
     def csv_rows(self) -> list[dict[str, Any]]:
@@ -212,5 +240,6 @@ def build_closed_loop_table(evals: str | Path) -> ClosedLoopTable:
         successes = sum(bool(r["success"]) for _, recs, _ in parts for r in recs.values())
         n = sum(len(recs) for _, recs, _ in parts)
         partial = any(len(recs) < trials for _, recs, trials in parts)
-        table.entries[key] = Entry(successes, n, tuple(sorted(p for p, _, _ in parts)), partial)
+        records = tuple(r for _, recs, _ in parts for _, r in sorted(recs.items()))
+        table.entries[key] = Entry(successes, n, tuple(sorted(p for p, _, _ in parts)), partial, records)
     return table

@@ -1,0 +1,137 @@
+"""Closed-loop flight speed: a network flying the env against the env stepped alone.
+
+    python benchmarks/closed_loop.py            # table
+    python benchmarks/closed_loop.py --json     # table, then one JSON line with the figures
+    python benchmarks/closed_loop.py --quick    # fewer steps and episodes
+
+Figures:
+- ``closed_loop_steps_per_s``: one process, 128 px, fog, an ``ncp`` policy (the paper's sizes,
+  untrained weights: the speed does not depend on them) choosing every action through the
+  rollout loop's pilot (frame -> policy step -> action -> env.step);
+- ``env_steps_per_s``: the baseline, ``env.step`` with a constant action on the same world,
+  start and weather, in the same run; ``closed_loop_vs_env_step`` is their ratio;
+- ``episodes_per_min_2w``: a whole ``evaluate`` of the same policy on static fog with 2 worker
+  processes (worlds built, trials flown, records written), and ``episodes_per_min_1w``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import causalnav  # noqa: F401  (headless GL before mujoco)
+
+SIZE, WEATHER = 128, "Fog-v0"
+
+
+def flight_spec() -> Any:
+    from causalnav.models import FlightSpec
+
+    return FlightSpec(speed=2.0, yaw="target", yaw_rate=1.0, control_rate_hz=20.0, task="static",
+                      world="forest", image_size=SIZE)
+
+
+def steps_per_s(steps: int, repeats: int) -> dict[str, float]:
+    """Median steps/s of the policy loop and of the bare env loop, interleaved."""
+    import gymnasium as gym
+    import torch
+
+    from causalnav.evaluation.pilots import PolicyPilot
+    from causalnav.models import build_model
+
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    pilot = PolicyPilot(build_model("ncp", SIZE), flight_spec(), "paper", name="ncp")
+    env = gym.make("causalnav/Forest-v0", image_size=SIZE, weather=WEATHER, task="static",
+                   max_episode_steps=10**6)
+    obs, info = env.reset(seed=3)
+    start = {k: v.copy() for k, v in env.unwrapped.sim_state().items()}
+    hover = np.array([0.0, 0.0, 0.0, info["yaw"]], dtype=np.float32)
+    loops, bare = [], []
+    try:
+        for _ in range(repeats):
+            env.unwrapped.restore_sim_state(start)
+            pilot.reset(env.unwrapped, obs, info)
+            o, i = obs, info
+            t0 = time.perf_counter()
+            for _ in range(steps):
+                o, _, term, trunc, i = env.step(pilot.act(o, i))
+                if term or trunc:  # a collision: start over from the same state
+                    env.unwrapped.restore_sim_state(start)
+                    env.unwrapped.collided = False
+            loops.append(steps / (time.perf_counter() - t0))
+            env.unwrapped.restore_sim_state(start)
+            env.unwrapped.collided = False
+            t0 = time.perf_counter()
+            for _ in range(steps):
+                env.step(hover)
+            bare.append(steps / (time.perf_counter() - t0))
+    finally:
+        env.close()
+    return {"closed_loop_steps_per_s": float(np.median(loops)), "env_steps_per_s": float(np.median(bare))}
+
+
+def episodes_per_min(run: Path, trials: int, workers: int, out: Path) -> float:
+    from causalnav.evaluation import EvalConfig, evaluate
+
+    t0 = time.perf_counter()
+    evaluate(EvalConfig(pilots=(str(run),), cells=("static-fog",), trials=trials, workers=workers,
+                        out=out, progress=False, time_limit_s=30.0))
+    return 60.0 * trials / (time.perf_counter() - t0)
+
+
+def save_untrained_run(root: Path) -> Path:
+    """A run folder holding an untrained 128 px ncp (the checkpoint format of causalnav train)."""
+    import torch
+
+    from causalnav.models import build_model
+    from causalnav.models.run import CKPT_KEY
+
+    torch.manual_seed(0)
+    policy = build_model("ncp", SIZE)
+    run = root / "static-forest" / "ncp" / "seed0"
+    run.mkdir(parents=True)
+    spec = flight_spec()
+    meta = {"model": "ncp", "image_size": SIZE, "model_config": policy.config.to_dict(),
+            "train_config": {"seed": 0},
+            "dataset": {"task": "static", "world": "forest", "speed": spec.speed, "yaw": spec.yaw,
+                        "yaw_rate": spec.yaw_rate, "control_rate_hz": spec.control_rate_hz}}
+    state = {f"policy.{k}": v for k, v in policy.state_dict().items()}
+    torch.save({"state_dict": state, CKPT_KEY: meta}, run / "best.ckpt")
+    return run
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--json", action="store_true", help="end with one JSON line of figures")
+    parser.add_argument("--quick", action="store_true", help="fewer steps and episodes")
+    args = parser.parse_args(argv)
+    steps, repeats, trials = (100, 2, 2) if args.quick else (300, 3, 6)
+    figures: dict[str, Any] = {"image_size": SIZE, "weather": WEATHER, "policy": "ncp"}
+    figures.update(steps_per_s(steps, repeats))
+    figures["closed_loop_vs_env_step"] = figures["closed_loop_steps_per_s"] / figures["env_steps_per_s"]
+    with tempfile.TemporaryDirectory() as tmp:
+        run = save_untrained_run(Path(tmp) / "runs")
+        figures["episodes_per_min_1w"] = episodes_per_min(run, trials, 1, Path(tmp) / "e1")
+        figures["episodes_per_min_2w"] = episodes_per_min(run, trials, 2, Path(tmp) / "e2")
+    print(f"Closed loop at {SIZE}x{SIZE}, {WEATHER}, ncp policy, 1 torch thread")
+    print(f"  {'env.step, constant action (baseline)':<44}{figures['env_steps_per_s']:>8.1f} steps/s  1.00x")
+    print(f"  {'policy flying (frame -> step -> action)':<44}{figures['closed_loop_steps_per_s']:>8.1f} steps/s"
+          f"  {figures['closed_loop_vs_env_step']:.2f}x")
+    print(f"  evaluate static-fog, {trials} trials: {figures['episodes_per_min_1w']:.1f} episodes/min with 1 "
+          f"worker, {figures['episodes_per_min_2w']:.1f} with 2 "
+          f"({figures['episodes_per_min_2w'] / figures['episodes_per_min_1w']:.2f}x)")
+    if args.json:
+        print(json.dumps({k: float(f"{v:.6g}") if isinstance(v, float) else v for k, v in figures.items()}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
