@@ -259,9 +259,10 @@ def _stored_config(config: CollectConfig) -> dict[str, Any]:
     return wanted
 
 
-def collect(config: CollectConfig) -> Path:
+def collect(config: CollectConfig, on_result: Callable[[SlotResult], None] | None = None) -> Path:
     """Fill every slot of the dataset at ``config.out`` (resuming what is there); return the folder.
 
+    ``on_result`` sees each slot's result as it lands (a caller's own progress display).
     Raises ``ConfigError`` when the folder holds a dataset made with another config or when a
     slot gets no kept episode in ``max_attempts`` attempts.
     """
@@ -288,4 +289,6 @@ def collect(config: CollectConfig) -> Path:
                 raise _failure(config, result)
             assert result.image_size is not None
             writer.record(result.entry, result.image_size)
+            if on_result is not None:
+                on_result(result)
     return config.out

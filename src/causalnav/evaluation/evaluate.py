@@ -30,6 +30,7 @@ import hashlib
 import json
 import os
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -370,9 +371,9 @@ def _save_flight(job: TrialJob, env: Any, recorder: Any, outcome: Any, seed: int
 
 
 # ------------------------------------------------------------------------------------ driver
-def evaluate(config: EvalConfig) -> Path:
+def evaluate(config: EvalConfig, on_record: Callable[[dict[str, Any]], None] | None = None) -> Path:
     """Fly every pilot x cell of ``config`` (reusing and resuming what ``config.out`` holds);
-    return the evaluation folder."""
+    return the evaluation folder. ``on_record`` sees each trial's record as it lands."""
     from causalnav.data.manifest import EpisodeEntry
     from causalnav.evaluation.progress import EvalProgress
 
@@ -416,6 +417,8 @@ def evaluate(config: EvalConfig) -> Path:
             _append(job_folder / RECORDS_FILE, record)
             done[record["trial"]] = record
             progress.update(record)
+            if on_record is not None:
+                on_record(record)
             if record["reason"] == "no-placement":
                 raise ConfigError(
                     f"{job_folder}: trial {record['trial']} found no valid {settings['task']!r} scenario in "
