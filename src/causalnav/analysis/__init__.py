@@ -9,6 +9,10 @@
   B ``(N, N, F)``, C ``(N, F)`` of the paper's Proposition 1 for continuous-time cells
   (:func:`causal_coefficients`), the paper's tanh LTC with its closed form (:class:`TanhLTC`),
   and their heat maps (:func:`plot_causal`).
+- The commands' library functions: :func:`explain` (``causalnav explain``: saliency video,
+  Figure-1 layout and maps of one flight), :func:`attention_on_target` (``causalnav attention``:
+  the score per run x weather on re-rendered target masks) and :func:`causal_report`
+  (``causalnav causal``: the coefficients of a run, saved and drawn).
 """
 
 from causalnav.analysis.attention import (
@@ -17,6 +21,12 @@ from causalnav.analysis.attention import (
     attention_scores,
     bootstrap_mean,
     dilate_masks,
+)
+from causalnav.analysis.attention_eval import (
+    PAPER_WEATHERS,
+    AttentionConfig,
+    AttentionResult,
+    attention_on_target,
 )
 from causalnav.analysis.causal import (
     CAUSAL_MODELS,
@@ -29,6 +39,8 @@ from causalnav.analysis.causal import (
     vector_field,
 )
 from causalnav.analysis.causal_plot import plot_causal
+from causalnav.analysis.causal_report import CausalConfig, CausalReport, causal_report
+from causalnav.analysis.explain import ExplainConfig, ExplainResult, explain
 from causalnav.analysis.saliency import (
     SALIENCY_METHODS,
     SaliencyAgreement,
@@ -43,18 +55,28 @@ from causalnav.analysis.saliency import (
 
 __all__ = [
     "CAUSAL_MODELS",
+    "PAPER_WEATHERS",
     "SALIENCY_METHODS",
+    "AttentionConfig",
+    "AttentionResult",
     "CausalCoefficients",
+    "CausalConfig",
+    "CausalReport",
+    "ExplainConfig",
+    "ExplainResult",
     "MeanInterval",
     "SaliencyAgreement",
     "TanhLTC",
     "VectorField",
     "as_image_batch",
+    "attention_on_target",
     "attention_score",
     "attention_scores",
     "bootstrap_mean",
     "causal_coefficients",
+    "causal_report",
     "dilate_masks",
+    "explain",
     "integrated_gradients",
     "normalize_maps",
     "operating_point",

@@ -1,0 +1,453 @@
+"""``causalnav attention``: how much of each run's saliency falls on the target, per weather.
+
+The paper shows where its networks look only as pictures; this puts a number on it. For the
+recorded frames of one split of a dataset (or of a ``flights/`` folder, with ``split="all"``):
+
+1. at most ``max_frames`` records are drawn (without replacement, seeded) and re-rendered from
+   their stored simulator state (:class:`~causalnav.analysis.rerender.Rerenderer`): the clear
+   frame, its depth and the target cube's exact segmentation mask. The re-render is checked
+   against the recording (:func:`~causalnav.analysis.rerender.reproduction_error`), so a
+   dataset whose state does not reproduce its images cannot give masks in the wrong place;
+2. only frames where the target is visible (``min_pixels`` or more mask pixels) are scored;
+3. each weather's post-process is applied to the clear frame with the frame's own random
+   stream, each run's saliency map is computed on the weathered frame, and the map is scored by
+   :func:`~causalnav.analysis.attention.attention_scores` on the mask dilated by ``dilate`` px::
+
+       score = (share of saliency mass inside the mask) / (share of the image the mask covers)
+
+   1 = no preference for the target (a uniform map scores exactly 1), above 1 = the map
+   concentrates on the target, 0 = never on it. The maximum, reached by a map that is the mask
+   itself, is ``image area / dilated mask area`` (large for a small, far target);
+4. per run x weather: the mean score, its 95% percentile-bootstrap interval, the median and the
+   number of frames, beside two reference rows: the uniform map (1) and the mask itself (the
+   maximum on these frames).
+
+Written to ``OUT``: ``attention.md``, ``attention.csv``, ``attention.json`` (settings and rows),
+``attention_scores.npz`` (per-frame scores) and ``attention_hist.png``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from causalnav.errors import ConfigError, DataError
+
+if TYPE_CHECKING:
+    from rich.table import Table
+
+__all__ = [
+    "PAPER_WEATHERS",
+    "AttentionConfig",
+    "AttentionResult",
+    "AttentionRow",
+    "AttentionScores",
+    "AttentionTable",
+    "attention_on_target",
+]
+
+#: The paper's four weathers (the default of ``--weather``).
+PAPER_WEATHERS: tuple[str, ...] = ("clear", "fog", "light-rain", "heavy-rain")
+#: Splits accepted by ``--split``: a dataset split, or every episode.
+SPLIT_CHOICES: tuple[str, ...] = ("train", "val", "test", "all")
+#: Sub-stream of the frame sample (``default_rng([seed, ATTENTION_STREAM])``).
+ATTENTION_STREAM = 0xA77E
+#: Largest mean |recorded - re-rendered| (0..255) accepted as "the state reproduces the image".
+REPRODUCTION_TOLERANCE = 2.0
+UNIFORM_LABEL, MASK_LABEL, ANY_WEATHER = "uniform map (reference)", "mask itself (maximum)", "any"
+CSV_COLUMNS = ("model", "run", "weather", "mean", "ci_lo", "ci_hi", "median", "frames", "reference")
+
+
+@dataclass(frozen=True)
+class AttentionConfig:
+    """Settings of :func:`attention_on_target`.
+
+    Attributes:
+        runs: run folders or checkpoint files, >= 1; all must take the dataset's image size.
+        data: dataset folder (or a ``flights/`` folder).
+        out: folder for the tables, scores and figure.
+        split: ``train``, ``val``, ``test`` (default; the held-out episodes) or ``all``.
+        weathers: weather ids or aliases, applied to the clear re-render (default: the paper's).
+        max_frames: at most this many records are re-rendered and considered (None: all).
+        seed: seeds the frame sample and the bootstrap.
+        method: saliency method (``visual-backprop`` or ``integrated-gradients``).
+        dilate: mask dilation, px (a map on the target's edge still counts).
+        min_pixels: a frame is scored when its (undilated) mask has at least this many pixels.
+        resamples: bootstrap resamples of each mean.
+        batch_size: frames per saliency batch.
+        progress: show progress bars.
+    """
+
+    runs: tuple[Path, ...]
+    data: Path
+    out: Path
+    split: str = "test"
+    weathers: tuple[str, ...] = PAPER_WEATHERS
+    max_frames: int | None = 1000
+    seed: int = 0
+    method: str = "visual-backprop"
+    dilate: int = 2
+    min_pixels: int = 4
+    resamples: int = 2000
+    batch_size: int = 64
+    progress: bool = True
+
+    def __post_init__(self) -> None:
+        from causalnav.analysis.saliency import SALIENCY_METHODS
+        from causalnav.errors import unknown_name
+        from causalnav.weather import resolve_weather_name
+
+        if isinstance(self.runs, (str, Path)) or isinstance(self.weathers, str):
+            raise ConfigError("runs and weathers must be tuples, e.g. runs=(Path('runs/.../seed0'),)")
+        object.__setattr__(self, "runs", tuple(Path(r) for r in self.runs))
+        object.__setattr__(self, "data", Path(self.data))
+        object.__setattr__(self, "out", Path(self.out))
+        if not self.runs:
+            raise ConfigError("give at least one run (--run runs/<task>-<world>/<model>/seed<k>)")
+        if not self.weathers:
+            raise ConfigError(f"give at least one weather, e.g. {', '.join(PAPER_WEATHERS)}")
+        ids = tuple(resolve_weather_name(w) for w in self.weathers)
+        if len(set(ids)) != len(ids):
+            raise ConfigError(f"weathers {list(self.weathers)} name one weather twice ({list(ids)})")
+        object.__setattr__(self, "weathers", ids)
+        if self.split not in SPLIT_CHOICES:
+            raise unknown_name("split", self.split, SPLIT_CHOICES)
+        if self.method not in SALIENCY_METHODS:
+            raise unknown_name("saliency method", self.method, SALIENCY_METHODS)
+        for name in ("seed", "dilate", "min_pixels", "resamples", "batch_size"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise ConfigError(f"{name}={value!r}; use an integer")
+        if self.max_frames is not None and (isinstance(self.max_frames, bool)
+                                            or not isinstance(self.max_frames, int)
+                                            or self.max_frames < 1):  # fmt: skip
+            raise ConfigError(f"max_frames={self.max_frames!r}; use an integer >= 1 or None (all)")
+        if self.seed < 0 or self.dilate < 0 or self.min_pixels < 1 or self.resamples < 1 \
+                or self.batch_size < 1:
+            raise ConfigError(
+                f"seed={self.seed}, dilate={self.dilate}, min_pixels={self.min_pixels}, "
+                f"resamples={self.resamples}, batch_size={self.batch_size}: use seed >= 0, "
+                "dilate >= 0, min_pixels >= 1, resamples >= 1, batch_size >= 1"
+            )
+
+
+@dataclass(frozen=True)
+class AttentionRow:
+    """One row: a run (``model`` = its label) or a reference under one weather.
+
+    ``mean``, ``ci_lo``, ``ci_hi``: the mean score and its 95% bootstrap interval; ``median``;
+    ``frames``: frames scored; ``reference``: True for the uniform-map and mask rows.
+    """
+
+    model: str
+    run: str
+    weather: str
+    mean: float
+    ci_lo: float
+    ci_hi: float
+    median: float
+    frames: int
+    reference: bool = False
+
+
+@dataclass(frozen=True, eq=False)
+class AttentionScores:
+    """Per-frame scores.
+
+    Attributes:
+        labels: ``(R,)`` run labels; weathers: ``(W,)`` weather ids.
+        scores: ``float64 (R, W, K)``, ``nan`` where a map was all zero.
+        slots, records: ``int64 (K,)``: the scored frames (episode slot, record index).
+        mask_pixels: ``int64 (K,)`` target pixels (undilated).
+        uniform, mask: ``float64 (K,)`` the two references' scores.
+        sampled: records re-rendered (visible target or not).
+        reproduction_error: the largest per-episode mean |recorded - re-rendered|, 0..255.
+    """
+
+    labels: tuple[str, ...]
+    weathers: tuple[str, ...]
+    scores: NDArray[np.float64]
+    slots: NDArray[np.int64]
+    records: NDArray[np.int64]
+    mask_pixels: NDArray[np.int64]
+    uniform: NDArray[np.float64]
+    mask: NDArray[np.float64]
+    sampled: int
+    reproduction_error: float
+
+    def save_npz(self, path: Path) -> Path:
+        """Write every field (no pickles)."""
+        np.savez_compressed(path, labels=np.array(self.labels), weathers=np.array(self.weathers),
+                            scores=self.scores, slots=self.slots, records=self.records,
+                            mask_pixels=self.mask_pixels, uniform=self.uniform, mask=self.mask,
+                            sampled=np.array(self.sampled),
+                            reproduction_error=np.array(self.reproduction_error))  # fmt: skip
+        return path
+
+
+@dataclass(frozen=True, eq=False)
+class AttentionTable:
+    """The rows (runs x weathers, then the two references) and the settings they came from."""
+
+    rows: tuple[AttentionRow, ...]
+    settings: dict[str, Any]
+
+    def markdown(self) -> str:
+        """A Markdown table with a header saying what was scored and how to read it."""
+        s = self.settings
+        lines = [
+            "# Attention on the target",
+            "",
+            f"Dataset `{s['data']}`, split `{s['split']}`: {s['scored']} frames with the target "
+            f"visible (>= {s['min_pixels']} px) of {s['sampled']} sampled (seed {s['seed']}); "
+            f"saliency `{s['method']}`, mask dilated by {s['dilate']} px.",
+            "",
+            "Score = share of saliency mass inside the target's mask / share of the image the "
+            "mask covers: 1 = no preference (uniform map), higher = on the target, 0 = never "
+            "on it; the mask itself scores the maximum. Mean with 95% bootstrap interval.",
+            "",
+            "| model | weather | mean | 95% interval | median | frames |",
+            "|---|---|---:|---:|---:|---:|",
+        ]
+        for row in self.rows:
+            name = f"*{row.model}*" if row.reference else row.model
+            lines.append(f"| {name} | {row.weather} | {_fmt(row.mean)} | "
+                         f"[{_fmt(row.ci_lo)}, {_fmt(row.ci_hi)}] | {_fmt(row.median)} | "
+                         f"{row.frames} |")  # fmt: skip
+        return "\n".join(lines) + "\n"
+
+    def write_csv(self, path: Path) -> Path:
+        """One line per row, :data:`CSV_COLUMNS`."""
+        with path.open("w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=CSV_COLUMNS)
+            writer.writeheader()
+            for row in self.rows:
+                writer.writerow(asdict(row))
+        return path
+
+    def rich_table(self) -> Table:
+        """The same rows as a rich table for the console."""
+        from rich.table import Table
+
+        table = Table(title=f"attention on the target ({self.settings['scored']} frames, "
+                            f"split {self.settings['split']})")  # fmt: skip
+        for name, justify in (("model", "left"), ("weather", "left"), ("mean", "right"),
+                              ("95% interval", "right"), ("median", "right"), ("frames", "right")):
+            table.add_column(name, justify=justify)  # type: ignore[arg-type]
+        for row in self.rows:
+            table.add_row(row.model, row.weather, _fmt(row.mean),
+                          f"[{_fmt(row.ci_lo)}, {_fmt(row.ci_hi)}]", _fmt(row.median),
+                          str(row.frames), style="dim" if row.reference else None)  # fmt: skip
+        return table
+
+
+@dataclass(frozen=True, eq=False)
+class AttentionResult:
+    """What :func:`attention_on_target` computed and wrote (``files``: name -> path)."""
+
+    table: AttentionTable
+    scores: AttentionScores
+    files: dict[str, Path]
+
+
+def _fmt(x: float) -> str:
+    return "nan" if not math.isfinite(x) else f"{x:.2f}" if abs(x) < 1000 else f"{x:.0f}"
+
+
+def sample_frames(lengths: dict[int, int], max_frames: int | None, seed: int) -> dict[int, NDArray[np.int64]]:
+    """Records to consider per slot: all of them, or ``max_frames`` drawn without replacement
+    from all records of all episodes with ``default_rng([seed, ATTENTION_STREAM])`` (sorted)."""
+    slots = sorted(lengths)
+    total = sum(lengths[s] for s in slots)
+    flat = np.arange(total)
+    if max_frames is not None and total > max_frames:
+        rng = np.random.default_rng([seed, ATTENTION_STREAM])
+        flat = np.sort(rng.choice(total, size=max_frames, replace=False))
+    starts = np.cumsum([0] + [lengths[s] for s in slots])
+    out: dict[int, NDArray[np.int64]] = {}
+    for k, slot in enumerate(slots):
+        inside = flat[(flat >= starts[k]) & (flat < starts[k + 1])] - starts[k]
+        if len(inside):
+            out[slot] = inside.astype(np.int64)
+    return out
+
+
+def attention_on_target(config: AttentionConfig) -> AttentionResult:
+    """Score every run under every weather on the visible-target frames of ``config.split`` and
+    write the table, the per-frame scores and the histogram (see the module docstring)."""
+    from rich.progress import Progress
+
+    from causalnav.analysis.attention import attention_scores
+    from causalnav.analysis.rerender import (
+        RenderedFrames,
+        Rerenderer,
+        reproduction_error,
+        weathered,
+    )
+    from causalnav.analysis.saliency import saliency
+    from causalnav.analysis.sources import (
+        check_image_sizes,
+        load_runs,
+        open_source,
+        run_labels,
+        split_entries,
+    )
+    from causalnav.weather import make_weather
+
+    runs = load_runs(config.runs)
+    labels = run_labels(runs)
+    dataset = open_source(config.data)
+    check_image_sizes(runs, dataset)
+    entries = split_entries(dataset, config.split)
+    chosen = sample_frames({e.slot: e.length for e in entries}, config.max_frames, config.seed)
+    sampled = sum(len(v) for v in chosen.values())
+
+    weathers = [make_weather(w) for w in config.weathers]
+    per_weather: list[list[NDArray[np.uint8]]] = [[] for _ in weathers]
+    masks, slots, records, error = [], [], [], 0.0
+    with Progress(disable=not config.progress, transient=True) as progress:
+        task = progress.add_task("re-render", total=sampled)
+        with Rerenderer(dataset) as renderer:
+            for slot, recs in chosen.items():
+                frames = renderer.render(slot, recs)
+                error = max(error, reproduction_error(dataset, slot, frames))
+                visible = frames.target_mask.sum(axis=(1, 2)) >= config.min_pixels
+                seen = RenderedFrames(frames.records[visible], frames.rgb[visible],
+                                    frames.depth[visible], frames.target_mask[visible])  # fmt: skip
+                seed = int(dataset.attrs(slot)["episode_seed"])
+                for w, weather in enumerate(weathers):
+                    per_weather[w].append(weathered(seen, weather, seed))
+                masks.append(seen.target_mask)
+                slots.append(np.full(int(visible.sum()), slot, np.int64))
+                records.append(seen.records)
+                progress.advance(task, len(recs))
+    if error > REPRODUCTION_TOLERANCE:
+        raise DataError(
+            f"{dataset.root}: frames re-rendered from the stored simulator state differ from the "
+            f"recorded images (mean |difference| up to {error:.1f} of 255), so the target masks "
+            "would not match the frames; the dataset was recorded by another causalnav version "
+            "or renderer: re-collect it"
+        )
+    mask = np.concatenate(masks) if masks else np.zeros((0, 1, 1), bool)
+    if not len(mask):
+        total = sum(e.length for e in entries)
+        more = "raise --max-frames, " if sampled < total else ""
+        raise DataError(
+            f"none of the {sampled} sampled frames (of {total}) of {dataset.root} (split "
+            f"{config.split!r}) shows the target with >= {config.min_pixels} px; {more}lower "
+            "--min-pixels or use another split or dataset"
+        )
+    scores = np.full((len(runs), len(weathers), len(mask)), np.nan)
+    with Progress(disable=not config.progress, transient=True) as progress:
+        task = progress.add_task(f"{config.method}", total=len(runs) * len(weathers) * len(mask))
+        for w in range(len(weathers)):
+            images = np.concatenate(per_weather[w])
+            for r, run in enumerate(runs):
+                for start in range(0, len(images), config.batch_size):
+                    stop = min(start + config.batch_size, len(images))
+                    maps = saliency(run.policy, images[start:stop], config.method)
+                    scores[r, w, start:stop] = attention_scores(maps, mask[start:stop], config.dilate)
+                    progress.advance(task, stop - start)
+    result_scores = AttentionScores(
+        labels=tuple(labels), weathers=config.weathers, scores=scores,
+        slots=np.concatenate(slots), records=np.concatenate(records),
+        mask_pixels=mask.sum(axis=(1, 2)).astype(np.int64),
+        uniform=attention_scores(np.ones(mask.shape, np.float32), mask, config.dilate),
+        mask=attention_scores(mask.astype(np.float32), mask, config.dilate),
+        sampled=sampled, reproduction_error=error,
+    )  # fmt: skip
+    settings = {
+        "data": str(dataset.root), "split": config.split, "runs": [str(r.path.parent) for r in runs],
+        "labels": labels, "weathers": list(config.weathers), "method": config.method,
+        "dilate": config.dilate, "min_pixels": config.min_pixels, "max_frames": config.max_frames,
+        "seed": config.seed, "resamples": config.resamples, "sampled": sampled,
+        "scored": len(mask), "episodes": len(chosen), "reproduction_error": error,
+    }  # fmt: skip
+    table = build_table(result_scores, [str(r.path.parent) for r in runs], settings,
+                        config.resamples, config.seed)  # fmt: skip
+    return AttentionResult(table, result_scores, write_outputs(table, result_scores, config.out))
+
+
+def build_table(scores: AttentionScores, run_paths: list[str], settings: dict[str, Any],
+                resamples: int = 2000, seed: int = 0) -> AttentionTable:
+    """Rows per run x weather (in that order) and the two reference rows."""
+    from causalnav.analysis.attention import bootstrap_mean
+
+    def row(model: str, run: str, weather: str, values: NDArray[np.float64],
+            reference: bool = False) -> AttentionRow:
+        stat = bootstrap_mean(values, resamples=resamples, seed=seed)
+        finite = values[np.isfinite(values)]
+        median = float(np.median(finite)) if len(finite) else float("nan")
+        return AttentionRow(model, run, weather, stat.mean, stat.lo, stat.hi, median, stat.n,
+                            reference)
+
+    rows = [row(label, run, weather, scores.scores[r, w])
+            for r, (label, run) in enumerate(zip(scores.labels, run_paths, strict=True))
+            for w, weather in enumerate(scores.weathers)]  # fmt: skip
+    rows.append(row(UNIFORM_LABEL, "", ANY_WEATHER, scores.uniform, reference=True))
+    rows.append(row(MASK_LABEL, "", ANY_WEATHER, scores.mask, reference=True))
+    return AttentionTable(tuple(rows), settings)
+
+
+def write_outputs(table: AttentionTable, scores: AttentionScores, out: Path) -> dict[str, Path]:
+    """Write ``attention.md/.csv/.json``, ``attention_scores.npz`` and ``attention_hist.png``."""
+    out.mkdir(parents=True, exist_ok=True)
+    files = {
+        "markdown": out / "attention.md",
+        "csv": out / "attention.csv",
+        "json": out / "attention.json",
+        "scores": out / "attention_scores.npz",
+        "histogram": out / "attention_hist.png",
+    }
+    files["markdown"].write_text(table.markdown())
+    table.write_csv(files["csv"])
+    doc = {"settings": table.settings, "rows": [asdict(r) for r in table.rows]}
+    files["json"].write_text(json.dumps(doc, indent=2, allow_nan=True) + "\n")
+    scores.save_npz(files["scores"])
+    plot_histograms(scores, files["histogram"])
+    return files
+
+
+def plot_histograms(scores: AttentionScores, path: Path, floor: float | None = None) -> Path:
+    """Per-frame score histograms: one panel per run, one step histogram per weather, log x;
+    the mask's scores (the maximum) in grey, the uniform map's 1 as a dashed line. Scores below
+    ``floor`` (including 0: no saliency on the target) are drawn at ``floor`` (None: the lowest
+    positive score, at least 1e-3 and at most 0.1)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    finite = scores.scores[np.isfinite(scores.scores)]
+    if floor is None:
+        positive = finite[finite > 0]
+        floor = float(np.clip(positive.min() / 1.5, 1e-3, 0.1)) if len(positive) else 0.1
+    top = max(float(np.nanmax(scores.mask)), float(finite.max(initial=1.0)), 2.0) * 1.2
+    bins = np.geomspace(floor, top, 40)
+    runs = len(scores.labels)
+    fig, axes = plt.subplots(runs, 1, figsize=(7.0, 0.8 + 1.9 * runs), squeeze=False,
+                             sharex=True, constrained_layout=True)  # fmt: skip
+    for r, label in enumerate(scores.labels):
+        ax = axes[r, 0]
+        ax.hist(np.clip(scores.mask, floor, None), bins=bins, color="0.85", label="mask itself (max)")
+        for w, weather in enumerate(scores.weathers):
+            values = scores.scores[r, w]
+            values = values[np.isfinite(values)]
+            ax.hist(np.clip(values, floor, None), bins=bins, histtype="step", linewidth=1.5,
+                    label=f"{weather} (mean {values.mean():.2g})" if len(values) else weather)
+        ax.axvline(1.0, color="black", linestyle="--", linewidth=1.0, label="uniform map (1)")
+        ax.set_xscale("log")
+        ax.set_ylabel("frames")
+        ax.set_title(label, fontsize=10, loc="left")
+        ax.legend(fontsize=7, loc="upper left")
+    axes[-1, 0].set_xlabel("attention-on-target score (log scale)")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
