@@ -1,0 +1,50 @@
+"""`causalnav reproduce`: every stage from nothing to the report; `causalnav report`: rebuild it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+
+def reproduce_command(
+    preset: Annotated[str, typer.Option(help="smoke (minutes), quick (under an hour on 2 cores), paper (the paper's sizes), or a preset file.")] = "smoke",
+    out: Annotated[Path, typer.Option("--out", "-o", help="Results folder; rerun the same command to continue an interrupted run.")] = Path("results"),
+    ray_address: Annotated[str | None, typer.Option(help="Collect and evaluate on Ray: 'local' or a cluster address.")] = None,
+    devices: Annotated[int, typer.Option(help="Training devices (more than 1: data-parallel).")] = 1,
+    strategy: Annotated[str | None, typer.Option(help="Lightning strategy for training, e.g. ddp.")] = None,
+    progress: Annotated[bool, typer.Option(help="Show the live view.")] = True,
+) -> None:
+    """Collect, train, validate, fly closed loop, analyse and write the report into OUT."""
+    from rich.console import Console
+    from rich.table import Table
+
+    from causalnav.reproduce import load_preset, reproduce
+
+    result = reproduce(load_preset(preset), out, ray_address=ray_address, devices=devices,
+                       strategy=strategy, progress=progress)
+    table = Table(title=f"time per stage ({result.out})")
+    for col in ("stage", "this run", "all runs"):
+        table.add_column(col)
+    for stage, sec in result.seconds.items():
+        table.add_row(stage, f"{sec:.0f} s", f"{result.total_seconds.get(stage, sec):.0f} s")
+    table.add_row("all", f"{sum(result.seconds.values()):.0f} s", f"{sum(result.total_seconds.values()):.0f} s")
+    console = Console()
+    console.print(table)
+    console.print(f"report: {result.report}")
+
+
+def report_command(
+    results: Annotated[Path, typer.Argument(help="Results folder written by causalnav reproduce.")] = Path("results"),
+) -> None:
+    """Rebuild the report of a results folder from what is on disk."""
+    from causalnav.report import build_report
+
+    typer.echo(f"report: {build_report(results)}")
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``reproduce`` and ``report``."""
+    app.command("reproduce")(reproduce_command)
+    app.command("report")(report_command)

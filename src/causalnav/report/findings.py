@@ -1,0 +1,157 @@
+"""The findings section: for each claim of the paper, what our numbers say, written by code.
+
+Every verdict is one of :data:`VERDICTS` and comes with the numbers behind it. Two rates (or
+means) are told apart only when their 95% intervals do not overlap; otherwise the verdict is
+"cannot tell apart at this sample size" and says so, with n.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from causalnav.evaluation.pilots import BASELINES
+
+SUPPORTS, CONTRADICTS, CANNOT_TELL, NO_DATA = ("supports", "contradicts",
+                                               "cannot tell apart at this sample size", "no data")
+VERDICTS = (SUPPORTS, CONTRADICTS, CANNOT_TELL, NO_DATA)
+ADVERSE = ("fog", "rain", "snow", "dusk", "noise", "blur")
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """A rate or mean with its 95% interval and n."""
+
+    label: str
+    value: float
+    low: float
+    high: float
+    n: int
+
+    def text(self, percent: bool = True) -> str:
+        if percent:
+            return f"{self.label} {100 * self.value:.0f}% [{100 * self.low:.0f}, {100 * self.high:.0f}] (n={self.n})"
+        return f"{self.label} {self.value:.2f} [{self.low:.2f}, {self.high:.2f}] (n={self.n})"
+
+
+@dataclass
+class Finding:
+    """One claim, our verdict, and the evidence (sentences with numbers)."""
+
+    claim: str
+    verdict: str
+    evidence: list[str] = field(default_factory=list)
+
+    def markdown(self) -> str:
+        lines = [f"**{self.claim}** — our results: **{self.verdict}**."]
+        lines += [f"- {e}" for e in self.evidence]
+        return "\n".join(lines)
+
+
+def compare(best: Estimate, others: Sequence[Estimate]) -> str:
+    """``best`` against every other: supports when it is above all of them (intervals apart),
+    contradicts when one is above it (intervals apart), otherwise cannot tell."""
+    if not others or best.n == 0:
+        return NO_DATA
+    if any(o.low > best.high for o in others):
+        return CONTRADICTS
+    if all(best.low > o.high for o in others):
+        return SUPPORTS
+    return CANNOT_TELL
+
+
+def combine(verdicts: Sequence[str]) -> str:
+    """Many cells' verdicts -> one: contradicts if any contradicts, supports if all support."""
+    real = [v for v in verdicts if v != NO_DATA]
+    if not real:
+        return NO_DATA
+    if CONTRADICTS in real:
+        return CONTRADICTS
+    if all(v == SUPPORTS for v in real):
+        return SUPPORTS
+    return CANNOT_TELL
+
+
+def _estimate(entry: Any, label: str) -> Estimate:
+    lo, hi = entry.interval
+    return Estimate(label, entry.rate, lo, hi, entry.n)
+
+
+def closed_loop_findings(table: Any, model: str = "ncp") -> list[Finding]:
+    """NCPs beat the other models in closed loop; the models beat ``forward``; robustness in
+    fog and rain. One verdict per claim over every protocol x world x cell (interventions apart)."""
+    from causalnav.evaluation.table import TITLES
+
+    beat, use, robust = Finding(f"{TITLES.get(model, model)}s beat the other models in closed loop", NO_DATA), \
+        Finding("The trained networks use their images (they beat the `forward` pilot, which ignores them)", NO_DATA), \
+        Finding(f"{TITLES.get(model, model)}s stay ahead of the other models under fog and rain", NO_DATA)
+    verdicts: dict[str, list[str]] = {"beat": [], "use": [], "robust": []}
+    for protocol, world in table.groups():
+        for cell in table.cells(protocol, world):
+            if "+" in cell:
+                continue
+            rows = table.rows(protocol, world)
+            entries = {r: table.entries[(protocol, world, cell, r)] for r in rows
+                       if (protocol, world, cell, r) in table.entries}
+            where = f"{protocol}/{world}/{cell}"
+            models = {r: _estimate(e, TITLES.get(r, r)) for r, e in entries.items() if r not in BASELINES}
+            if model in models and len(models) > 1:
+                v = compare(models[model], [m for r, m in models.items() if r != model])
+                verdicts["beat"].append(v)
+                beat.evidence.append(f"{where}: {v}: " + "; ".join(m.text() for m in models.values()))
+                if any(a in cell for a in ADVERSE):
+                    verdicts["robust"].append(v)
+                    robust.evidence.append(f"{where}: {v}")
+            if "forward" in entries and models:
+                fwd = _estimate(entries["forward"], "forward")
+                for m in models.values():
+                    v = SUPPORTS if m.low > fwd.high else CONTRADICTS if m.high < fwd.low else CANNOT_TELL
+                    verdicts["use"].append(v)
+                    use.evidence.append(f"{where}: {m.text()} vs {fwd.text()}: {v}")
+    beat.verdict, use.verdict, robust.verdict = (combine(verdicts["beat"]), combine(verdicts["use"]),
+                                                 combine(verdicts["robust"]))
+    if not robust.evidence:
+        robust.evidence.append("no fog or rain cell with two or more models was flown")
+    return [beat, use, robust]
+
+
+def attention_findings(rows: Sequence[dict[str, Any]], model: str = "ncp") -> Finding:
+    """NCPs attend to the target more than the other models, per weather (score intervals), and
+    more than a uniform map (score 1).
+
+    ``rows``: dicts with ``family`` (the model name), ``label`` (the run), ``weather``,
+    ``mean``, ``low``, ``high``, ``n``; several seeds of one family are judged one by one."""
+    finding = Finding("NCPs attend to the target (more saliency on it than the other models)", NO_DATA)
+    verdicts = []
+    for weather in sorted({r["weather"] for r in rows}):
+        here = [(r["family"], Estimate(r["label"], float(r["mean"]), float(r["low"]), float(r["high"]), int(r["n"])))
+                for r in rows if r["weather"] == weather]
+        others = [e for fam, e in here if fam != model]
+        for fam, best in here:
+            if fam != model:
+                continue
+            v = compare(best, others)
+            verdicts.append(v)
+            above = "is" if best.low > 1.0 else "is not"
+            finding.evidence.append(f"{weather}: {v}: " + "; ".join(e.text(percent=False) for _, e in here)
+                                    + f"; {best.label} {above} clearly above a uniform map (1.0)")
+    finding.verdict = combine(verdicts)
+    return finding
+
+
+def validation_findings(rows: Sequence[dict[str, Any]]) -> Finding:
+    """Do the trained models beat the best constant direction offline? ``rows`` hold
+    ``model``, ``loss`` (mean over seeds), ``constant`` (the best constant's loss on the same
+    windows), ``spread`` (std over seeds) per task x world x split."""
+    finding = Finding("Offline, the trained models beat the best constant direction", NO_DATA)
+    verdicts = []
+    for r in rows:
+        margin = float(r["constant"]) - float(r["loss"])  # losses are negative cosines: lower is better
+        spread = float(r.get("spread") or 0.0)
+        v = SUPPORTS if margin > max(spread, 1e-3) else CONTRADICTS if margin < -max(spread, 1e-3) else CANNOT_TELL
+        verdicts.append(v)
+        finding.evidence.append(f"{r.get('where', '')} {r['model']}: loss {float(r['loss']):.3f} vs constant "
+                                f"{float(r['constant']):.3f}: {v}")
+    finding.verdict = combine(verdicts)
+    return finding

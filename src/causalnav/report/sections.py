@@ -1,0 +1,191 @@
+"""The report's sections, each built from one stage's folder under the results folder."""
+
+from __future__ import annotations
+
+import csv
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+from causalnav.report.findings import (
+    Finding,
+    attention_findings,
+    closed_loop_findings,
+    validation_findings,
+)
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+
+def _preset(results: Path) -> dict[str, Any]:
+    path = results / "preset.toml"
+    return tomllib.loads(path.read_text()) if path.is_file() else {}
+
+
+def _rel(path: Path, report: Any) -> str:
+    return os.path.relpath(path, report.root)
+
+
+def _demote(text: str) -> str:
+    from causalnav.report.build import _demote as demote
+
+    return demote(text, 2)
+
+
+def worlds(report: Any, results: Path) -> None:
+    """Contact sheets: each world of the preset under every weather."""
+    from causalnav.sim.preview import PreviewConfig, make_preview
+
+    preset = _preset(results)
+    report.add("## Worlds and weathers\n\nA short flight in each world (columns) under each weather "
+               "(rows); the weathers are post-processes of the same rendered frames.")
+    for world in preset.get("data", {}).get("worlds", ["forest"]):
+        path = report.figures / f"world-{world}.png"
+        if not path.is_file():
+            make_preview(PreviewConfig(world=world, seed=int(preset.get("seed", 0)), image_size=96,
+                                       columns=5, seconds=4.0), path)
+        report.figure(path, f"{world}: frames of a short flight under every weather")
+
+
+def _curves(report: Any, results: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    runs = sorted((results / "runs").rglob("metrics.csv"))
+    if not runs:
+        return
+    groups: dict[str, list[Path]] = {}
+    for m in runs:
+        rel = m.parent.relative_to(results / "runs")
+        groups.setdefault(f"{rel.parts[0]} {rel.parts[1]}", []).append(m)
+    fig, axes = plt.subplots(1, len(groups), figsize=(5.5 * len(groups), 3.6), squeeze=False)
+    for ax, (name, files) in zip(axes[0], sorted(groups.items()), strict=True):
+        for m in files:
+            with m.open() as f:
+                rows = [r for r in csv.DictReader(f) if r["val_loss"]]
+            rel = m.parent.relative_to(results / "runs")
+            ax.plot([int(r["epoch"]) for r in rows], [float(r["val_loss"]) for r in rows], marker="o",
+                    label=f"{rel.parts[2]} {rel.parts[3]}")
+        ax.set_title(name)
+        ax.set_xlabel("epoch (-1: untrained)")
+        ax.set_ylabel("validation loss (-cosine)")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    path = report.figures / "training-curves.png"
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    report.figure(path, "validation loss per epoch of every run (lower is better; -1 is perfect)")
+
+
+def validation(report: Any, results: Path) -> None:
+    """The validation tables (with the best constant and the test split) and the curves."""
+    report.add("## Offline: validation and test losses\n\nThe paper's Tables 1-3: cosine loss of the "
+               "predicted direction on held-out windows (-1 is perfect), beside the best constant "
+               "direction fitted on the training split and the paper's numbers.")
+    for md in sorted((results / "tables").glob("yaw-*/validation.md")):
+        report.add(f"### Data recorded with `--yaw {md.parent.name.removeprefix('yaw-')}`\n\n"
+                   + _demote(md.read_text()))
+    _curves(report, results)
+
+
+def _closed_loop_table(results: Path) -> Any:
+    from causalnav.errors import DataError
+    from causalnav.evaluation.table import build_closed_loop_table
+
+    try:
+        return build_closed_loop_table(results / "evals")
+    except DataError:
+        return None
+
+
+def closed_loop(report: Any, results: Path) -> None:
+    """The closed-loop tables (both protocols, with the baselines), the chart and the videos."""
+    table = _closed_loop_table(results)
+    report.add("## Closed loop (the paper's Table 4)\n\nProtocol `paper`: the yaw faces the target "
+               "from the simulator (the authors' oracle); `free`: nothing from the simulator enters "
+               "the command, the heading follows the commanded direction.")
+    if table is None:
+        report.add("No closed-loop evaluation was found.")
+        return
+    report.add(_demote(table.markdown().split("\n", 1)[1]))
+    path = table.figure(report.figures / "closed-loop.png")
+    report.figure(path, "success per cell with 95% Wilson intervals (hatched: the baselines)")
+    videos = sorted((results / "evals").rglob("videos/*.mp4"))
+    if videos:
+        links = [f"- [{v.parent.parent.relative_to(results / 'evals')}/{v.name}]({_rel(v, report)})" for v in videos]
+        report.add("**Flights** (annotated videos: target and future path drawn)\n\n" + "\n".join(links))
+
+
+def analysis(report: Any, results: Path) -> None:
+    """Saliency figures and videos, attention tables and histograms, causal heat maps."""
+    root = results / "analysis"
+    report.add("## What the networks look at\n\nVisualBackProp saliency of the shared conv head "
+               "(bright: what drives the output), laid out like the paper's Figure 1.")
+    for fig in sorted(root.glob("explain/**/*-figure.png")):
+        report.figure(fig, f"saliency, {fig.parent.name}: rows are models, columns frames of one flight",
+                      name=f"saliency-{fig.parent.name}-{fig.name}")
+    videos = sorted(root.glob("explain/**/*.mp4"))
+    if videos:
+        report.add("Saliency videos: " + ", ".join(f"[{v.parent.name}/{v.name}]({_rel(v, report)})" for v in videos))
+    report.add("### Attention on the target\n\nThe share of saliency inside the target's exact mask "
+               "(dilated by 2 px) over the share of the image the mask covers: 1 = no preference "
+               "(a uniform map), higher = looks at the target. Mean over frames with the target in "
+               "view, 95% bootstrap interval, n frames.")
+    for md in sorted(root.glob("attention/**/attention.md")):
+        report.add(_demote(md.read_text()))
+    for png in sorted(root.glob("attention/**/*.png")):
+        report.figure(png, f"attention scores per frame, {png.parent.name}", name=f"attention-{png.parent.name}-{png.name}")
+    report.add("### Causal coefficients (Proposition 1)\n\nA = dF/dx at I = 0 (how neurons drive each "
+               "other), C = dF/dI at x = 0 (how the inputs drive them), B = d2F/dxdI (how inputs "
+               "change the coupling), laid out on the NCP wiring's layers.")
+    for png in sorted(root.glob("causal/**/*.png")):
+        report.figure(png, f"causal coefficients of {png.parent.name}", name=f"causal-{png.parent.name}.png")
+
+
+def _attention_rows(results: Path) -> list[dict[str, Any]]:
+    rows = []
+    for path in sorted((results / "analysis").glob("attention/**/attention.csv")):
+        with path.open() as f:
+            for r in csv.DictReader(f):
+                if r.get("reference") in ("True", "true", "1") or r.get("mean") in (None, "", "nan"):
+                    continue
+                label = r["model"]
+                rows.append({"family": label.replace(" ", "/").split("/")[0], "label": label,
+                             "weather": r["weather"], "mean": r["mean"], "low": r["ci_lo"],
+                             "high": r["ci_hi"], "n": r["frames"]})
+    return rows
+
+
+def _validation_rows(results: Path) -> list[dict[str, Any]]:
+    rows = []
+    for path in sorted((results / "tables").glob("yaw-*/validation.csv")):
+        with path.open() as f:
+            for r in csv.DictReader(f):
+                loss = r.get("test_mean") or r.get("mean")
+                constant = r.get("constant_test") or r.get("constant_val") or r.get("constant")
+                if r.get("model") and loss not in (None, "") and constant not in (None, ""):
+                    rows.append({"model": r["model"], "loss": loss, "constant": constant,
+                                 "spread": r.get("test_std") or r.get("std") or 0.0,
+                                 "where": f"{path.parent.name}/{r.get('task', '')}-{r.get('world', '')}"})
+    return rows
+
+
+def findings(results: Path) -> list[Finding]:
+    """Every claim's verdict, from the tables on disk."""
+    out: list[Finding] = []
+    validation_rows = _validation_rows(results)
+    if validation_rows:
+        out.append(validation_findings(validation_rows))
+    table = _closed_loop_table(results)
+    if table is not None:
+        out += closed_loop_findings(table)
+    attention = _attention_rows(results)
+    if attention:
+        out.append(attention_findings(attention))
+    return out

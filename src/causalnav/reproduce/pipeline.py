@@ -1,0 +1,327 @@
+"""``causalnav reproduce``: every stage in order, from nothing to the report.
+
+Stages (:data:`STAGES`), each reading what the one before wrote under ``OUT``::
+
+    OUT/preset.toml                the preset this folder belongs to (a rerun must match it)
+    OUT/data/<task>-<world>-yaw-<rule>/        collect     (one dataset per task x world x yaw)
+    OUT/runs/yaw-<rule>/<task>-<world>/<model>/seed<k>/  train
+    OUT/tables/validation-yaw-<rule>.md|csv    validation table (with the best constant)
+    OUT/evals/...                              closed loop, both protocols, baselines
+    OUT/analysis/...                           saliency, attention, causal coefficients
+    OUT/report/report.html, report.md          the report
+    OUT/timings.json                           seconds per stage (this run and all runs)
+
+Everything a stage finished is reused on a rerun (datasets and evaluations resume trial by trial,
+runs epoch by epoch), so an interrupted ``reproduce`` continues where it stopped. A live view
+shows the stage, how far it is and an ETA.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+import warnings
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from causalnav.errors import ConfigError
+from causalnav.reproduce.preset import PROTOCOL_OF_YAW, Preset
+
+STAGES = ("collect", "train", "validation", "evaluate", "analysis", "report")
+PRESET_FILE, TIMINGS_FILE = "preset.toml", "timings.json"
+#: Cells of these tasks are flown by runs trained on the task after the arrow.
+TRAINED_ON = {"occlusion": "static", "static-detour": "static"}
+
+
+@dataclass(frozen=True)
+class DatasetPlan:
+    task: str
+    world: str
+    yaw: str
+    path: Path
+
+    @property
+    def protocol(self) -> str:
+        return PROTOCOL_OF_YAW[self.yaw]
+
+
+@dataclass(frozen=True)
+class RunPlan:
+    dataset: DatasetPlan
+    model: str
+    seed: int
+    root: Path  # the runs root given to train (the run goes to root/<task>-<world>/<model>/seed<k>)
+
+    @property
+    def path(self) -> Path:
+        return self.root / f"{self.dataset.task}-{self.dataset.world}" / self.model / f"seed{self.seed}"
+
+
+@dataclass
+class Plan:
+    """What a preset makes under ``out``."""
+
+    preset: Preset
+    out: Path
+    datasets: list[DatasetPlan] = field(default_factory=list)
+    runs: list[RunPlan] = field(default_factory=list)
+
+    @classmethod
+    def of(cls, preset: Preset, out: Path) -> Plan:
+        plan = cls(preset, out)
+        d = preset.data
+        plan.datasets = [DatasetPlan(t, w, y, out / "data" / f"{t}-{w}-yaw-{y}")
+                         for y in d.yaw for w in d.worlds for t in d.tasks]
+        plan.runs = [RunPlan(ds, m, s, out / "runs" / f"yaw-{ds.yaw}")
+                     for ds in plan.datasets for m in preset.train.models for s in preset.train.seeds]
+        return plan
+
+    def evaluations(self, ray_address: str | None = None) -> list[Any]:
+        """One EvalConfig per protocol x world x cell group (the runs of the cell's task + the
+        baselines), and one per intervention on the static cells."""
+        from causalnav.evaluation import EvalConfig
+        from causalnav.evaluation.cells import resolve_cells
+        from causalnav.evaluation.interventions import STATIC_TASKS
+
+        e = self.preset.evaluate
+        cells = resolve_cells(e.cells)
+        configs = []
+        for yaw in self.preset.data.yaw:
+            protocol = PROTOCOL_OF_YAW[yaw]
+            for world in self.preset.data.worlds:
+                for cell in cells:
+                    task = TRAINED_ON.get(cell.task, cell.task)
+                    runs = [str(r.path) for r in self.runs if (r.dataset.yaw, r.dataset.world, r.dataset.task)
+                            == (yaw, world, task)]
+                    pilots = tuple(runs) + tuple(e.baselines)
+                    if not pilots:
+                        continue
+                    common = {"cells": (cell.name,), "world": world, "protocol": protocol,
+                              "trials": e.trials, "seed": self.preset.seed, "workers": e.workers,
+                              "out": self.out / "evals", "ray_address": ray_address, "progress": False}
+                    configs.append(EvalConfig(pilots=pilots, video=e.video, **common))
+                    if cell.task in STATIC_TASKS and cell.weather == "Clear-v0" and cell.task == "static":
+                        configs += [EvalConfig(pilots=pilots, intervention=i, **common) for i in e.interventions]
+        return configs
+
+
+@dataclass
+class Result:
+    """What :func:`reproduce` made: the report and the seconds of each stage."""
+
+    out: Path
+    report: Path | None
+    seconds: dict[str, float]
+    total_seconds: dict[str, float]
+
+
+class LiveView:
+    """One rich progress bar per stage (its unit: episodes, epochs, trials, items); silent when
+    disabled. The stages' own bars are off while it shows."""
+
+    def __init__(self, enabled: bool) -> None:
+        self.enabled = enabled
+        self._progress: Any = None
+        self._tasks: dict[str, Any] = {}
+
+    def __enter__(self) -> LiveView:
+        if self.enabled:
+            from rich.progress import (
+                BarColumn,
+                MofNCompleteColumn,
+                Progress,
+                TextColumn,
+                TimeElapsedColumn,
+                TimeRemainingColumn,
+            )
+
+            self._progress = Progress(TextColumn("[bold]{task.description:<34}"), BarColumn(),
+                                      MofNCompleteColumn(), TextColumn("{task.fields[unit]}"),
+                                      TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn())
+            self._progress.__enter__()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._progress is not None:
+            self._progress.__exit__(*exc)
+
+    def stage(self, name: str, total: int, unit: str) -> Callable[[int], None]:
+        """Start a stage's bar; return ``advance(n)``."""
+        if self._progress is None:
+            return lambda n=1: None
+        task = self._progress.add_task(f"{STAGES.index(name) + 1}/{len(STAGES)} {name}", total=max(total, 1), unit=unit)
+        self._tasks[name] = task
+        return lambda n=1: self._progress.advance(task, n)
+
+    def done(self, name: str) -> None:
+        if self._progress is not None and name in self._tasks:
+            task = self._tasks[name]
+            self._progress.update(task, completed=self._progress.tasks[task].total)
+
+    def log(self, text: str) -> None:
+        if self._progress is not None:
+            self._progress.console.print(text)
+
+
+def check_out(out: Path, preset: Preset) -> None:
+    """Refuse an ``out`` holding another preset's results; record the preset in a new one."""
+    stored = out / PRESET_FILE
+    text = preset.to_toml()
+    if stored.is_file():
+        if stored.read_text() != text:
+            raise ConfigError(
+                f"{out} holds the results of another preset (its {PRESET_FILE} differs from preset "
+                f"{preset.name!r}); continue them with `causalnav reproduce --preset {stored} --out {out}`, "
+                "or start anew in another --out folder")
+        return
+    if out.exists() and any(p.name != PRESET_FILE for p in out.iterdir()):
+        raise ConfigError(f"{out} is not empty and holds no {PRESET_FILE}: choose a new or empty --out")
+    out.mkdir(parents=True, exist_ok=True)
+    stored.write_text(text)
+
+
+@contextmanager
+def _timed(name: str, seconds: dict[str, float]) -> Iterator[None]:
+    start = time.perf_counter()
+    try:
+        yield
+    finally:
+        seconds[name] = seconds.get(name, 0.0) + time.perf_counter() - start
+
+
+def _stored_totals(out: Path, seconds: dict[str, float]) -> dict[str, float]:
+    """Seconds per stage over every earlier run into ``out`` plus ``seconds``."""
+    path = out / TIMINGS_FILE
+    total = dict(json.loads(path.read_text()).get("total_seconds", {})) if path.is_file() else {}
+    for k, v in seconds.items():
+        total[k] = total.get(k, 0.0) + v
+    return total
+
+
+def _record_timings(out: Path, seconds: dict[str, float]) -> dict[str, float]:
+    """Append this run's seconds to ``timings.json``; return the totals."""
+    path = out / TIMINGS_FILE
+    stored = json.loads(path.read_text()) if path.is_file() else {"runs": []}
+    total = _stored_totals(out, seconds)
+    stored["runs"].append({"seconds": seconds, "finished": time.strftime("%Y-%m-%dT%H:%M:%S")})
+    stored["total_seconds"] = total
+    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
+    tmp.write_text(json.dumps(stored, indent=1) + "\n")
+    os.replace(tmp, path)
+    return total
+
+
+# ------------------------------------------------------------------------------------ stages
+def stage_collect(plan: Plan, view: LiveView, ray_address: str | None) -> None:
+    from causalnav.data.collect import CollectConfig, collect
+    from causalnav.data.manifest import read_manifest
+
+    d = plan.preset.data
+    advance = view.stage("collect", len(plan.datasets) * d.episodes, "episodes")
+    for ds in plan.datasets:
+        done = len(read_manifest(ds.path).episodes or {}) if (ds.path / "manifest.json").is_file() else 0
+        advance(done)
+        collect(CollectConfig(task=ds.task, world=ds.world, episodes=d.episodes, seed=plan.preset.seed,
+                              image_size=d.image_size, weather=d.weather, out=ds.path, workers=d.workers,
+                              expert={"yaw": ds.yaw}, ray_address=ray_address, progress=False),
+                on_result=lambda _r: advance(1))
+    view.done("collect")
+
+
+def stage_train(plan: Plan, view: LiveView, devices: int, strategy: str | None) -> None:
+    import lightning.pytorch as pl
+
+    from causalnav.training import TrainConfig, train
+
+    t = plan.preset.train
+    advance = view.stage("train", len(plan.runs) * t.epochs, "epochs")
+
+    class Epochs(pl.Callback):
+        def on_train_epoch_end(self, trainer: pl.Trainer, module: pl.LightningModule) -> None:
+            advance(1)
+
+    for run in plan.runs:
+        summary = run.path / "summary.json"
+        if summary.is_file() and json.loads(summary.read_text()).get("finished"):
+            advance(t.epochs)
+            continue
+        kwargs: dict[str, Any] = {"devices": devices}
+        if strategy is not None:
+            kwargs["strategy"] = strategy
+        config = TrainConfig(model=run.model, data=str(run.dataset.path), seed=run.seed, epochs=t.epochs,
+                             window=t.window, stride=t.stride, batch_size=t.batch_size,
+                             out=str(run.root), progress_bar=False, **kwargs)
+        done_epochs = 0
+        if summary.is_file():
+            done_epochs = (json.loads(summary.read_text()).get("last_epoch") or -1) + 1
+        advance(done_epochs)
+        train(config, callbacks=[Epochs()])
+    view.done("train")
+
+
+def stage_validation(plan: Plan, view: LiveView) -> list[Path]:
+    from causalnav.training.validation_table import build_validation_table
+
+    advance = view.stage("validation", len(plan.preset.data.yaw), "tables")
+    written = []
+    for yaw in plan.preset.data.yaw:
+        table = build_validation_table(plan.out / "runs" / f"yaw-{yaw}")
+        md, csv = table.write(plan.out / "tables" / f"yaw-{yaw}")
+        written += [md, csv]
+        advance(1)
+    return written
+
+
+def stage_evaluate(plan: Plan, view: LiveView, ray_address: str | None) -> None:
+    from causalnav.evaluation import evaluate, read_records
+    from causalnav.evaluation.cells import resolve_cells
+    from causalnav.evaluation.evaluate import cell_folder, resolve_pilot
+
+    configs = plan.evaluations(ray_address)
+    total = sum(len(c.pilots) * c.trials for c in configs)
+    advance = view.stage("evaluate", total, "trials")
+    for config in configs:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the protocol/task matches by construction here
+            cell = resolve_cells(config.cells)[0]
+            for spec in config.pilots:
+                pilot = resolve_pilot(spec, None, config.protocol)
+                folder = cell_folder(config.out, pilot, config.protocol, config.world_kind, cell,
+                                     config.intervention)
+                advance(min(len(read_records(folder)), config.trials))
+            evaluate(config, on_record=lambda _r: advance(1))
+    view.done("evaluate")
+
+
+def reproduce(preset: Preset, out: Path, *, ray_address: str | None = None, devices: int = 1,
+              strategy: str | None = None, progress: bool = True) -> Result:
+    """Run (or continue) every stage of ``preset`` into ``out``; return the report's path and the
+    seconds of each stage. A stage that fails stops the run with its error; what finished stays."""
+    from causalnav.reproduce.stages import stage_analysis, stage_report
+
+    out = Path(out)
+    check_out(out, preset)
+    plan = Plan.of(preset, out)
+    seconds: dict[str, float] = {}
+    report = None
+    try:
+        with LiveView(progress) as view:
+            with _timed("collect", seconds):
+                stage_collect(plan, view, ray_address)
+            with _timed("train", seconds):
+                stage_train(plan, view, devices, strategy)
+            with _timed("validation", seconds):
+                stage_validation(plan, view)
+            with _timed("evaluate", seconds):
+                stage_evaluate(plan, view, ray_address)
+            with _timed("analysis", seconds):
+                stage_analysis(plan, view)
+            with _timed("report", seconds):
+                report = stage_report(plan, view, dict(seconds), _stored_totals(out, seconds))
+    finally:
+        total = _record_timings(out, seconds)  # also when a stage failed: what it took stays known
+    return Result(out, report, seconds, total)

@@ -1,0 +1,243 @@
+"""Presets of ``causalnav reproduce``: versioned TOML files that say how big each stage is.
+
+``smoke``, ``quick`` and ``paper`` ship in ``causalnav/reproduce/presets/``; a path to a file
+of the same form works too (copy one and edit it). :func:`load_preset` validates every key:
+an unknown one is named with the allowed ones.
+
+A preset's ``[data] yaw`` list decides the protocols: data recorded with ``yaw = "target"``
+(the paper's) is flown under the ``paper`` protocol, data recorded with ``"velocity"`` under
+``free`` (see :mod:`causalnav.evaluation.pilots`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from causalnav.errors import ConfigError, DataError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+PRESET_VERSION = 1
+PRESET_NAMES = ("smoke", "quick", "paper")
+#: The protocol each recording yaw rule is flown under.
+PROTOCOL_OF_YAW = {"target": "paper", "velocity": "free"}
+
+
+def _strings(owner: str, name: str, value: Any) -> tuple[str, ...]:
+    if isinstance(value, str) or not isinstance(value, list | tuple) or not all(isinstance(v, str) for v in value):
+        raise ConfigError(f"[{owner}] {name} = {value!r} must be a list of strings")
+    return tuple(value)
+
+
+def _positive(owner: str, name: str, value: Any, zero: bool = False) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < (0 if zero else 1):
+        raise ConfigError(f"[{owner}] {name} = {value!r} must be an integer >= {0 if zero else 1}")
+    return value
+
+
+@dataclass(frozen=True)
+class DataStage:
+    """What to collect: every task x world x yaw rule is one dataset of ``episodes`` episodes."""
+
+    tasks: tuple[str, ...] = ("static",)
+    worlds: tuple[str, ...] = ("forest",)
+    episodes: int = 4
+    image_size: int = 32
+    weather: str = "clear"
+    yaw: tuple[str, ...] = ("target", "velocity")
+    workers: int = 2
+
+    def __post_init__(self) -> None:
+        from causalnav.models.conv_head import conv_output_shape
+        from causalnav.sim.registry import ENV_WORLDS
+        from causalnav.tasks.protocol import task_names
+        from causalnav.weather import resolve_weather_name
+
+        for name in ("tasks", "worlds", "yaw"):
+            object.__setattr__(self, name, _strings("data", name, getattr(self, name)))
+        for task in self.tasks:
+            if task not in task_names():
+                raise ConfigError(f"[data] tasks: unknown task {task!r}; known: {', '.join(task_names())}")
+        worlds = set(ENV_WORLDS.values())
+        for world in self.worlds:
+            if world not in worlds:
+                raise ConfigError(f"[data] worlds: unknown world {world!r}; known: {', '.join(sorted(worlds))}")
+        for rule in self.yaw:
+            if rule not in PROTOCOL_OF_YAW:
+                raise ConfigError(f"[data] yaw: {rule!r} is not one of {', '.join(PROTOCOL_OF_YAW)}")
+        _positive("data", "episodes", self.episodes)
+        _positive("data", "workers", self.workers)
+        conv_output_shape(_positive("data", "image_size", self.image_size))
+        resolve_weather_name(self.weather)
+
+
+@dataclass(frozen=True)
+class TrainStage:
+    """Every model x seed on every dataset (the paper's protocol, sizes from here)."""
+
+    models: tuple[str, ...] = ("ncp", "cnn")
+    seeds: tuple[int, ...] = (0,)
+    epochs: int = 1
+    window: int = 32
+    stride: int = 8
+    batch_size: int = 8
+
+    def __post_init__(self) -> None:
+        from causalnav.models import MODEL_NAMES
+
+        object.__setattr__(self, "models", _strings("train", "models", self.models))
+        for model in self.models:
+            if model not in MODEL_NAMES:
+                raise ConfigError(f"[train] models: unknown model {model!r}; known: {', '.join(MODEL_NAMES)}")
+        seeds = self.seeds
+        if not isinstance(seeds, list | tuple) or not seeds:
+            raise ConfigError(f"[train] seeds = {seeds!r} must be a non-empty list of integers")
+        object.__setattr__(self, "seeds", tuple(_positive("train", "seeds", s, zero=True) for s in seeds))
+        for name in ("epochs", "window", "stride", "batch_size"):
+            _positive("train", name, getattr(self, name))
+
+
+@dataclass(frozen=True)
+class EvaluateStage:
+    """Closed-loop cells flown by every trained run (on the cells of its task) and the baselines."""
+
+    cells: tuple[str, ...] = ("static-clear",)
+    trials: int = 2
+    baselines: tuple[str, ...] = ("expert", "straight", "forward")
+    interventions: tuple[str, ...] = ()
+    workers: int = 2
+    video: int = 1
+
+    def __post_init__(self) -> None:
+        from causalnav.evaluation.cells import resolve_cells
+        from causalnav.evaluation.interventions import INTERVENTIONS
+        from causalnav.evaluation.pilots import BASELINES
+
+        for name in ("cells", "baselines", "interventions"):
+            object.__setattr__(self, name, _strings("evaluate", name, getattr(self, name)))
+        resolve_cells(self.cells)
+        for b in self.baselines:
+            if b not in BASELINES:
+                raise ConfigError(f"[evaluate] baselines: {b!r} is not one of {', '.join(BASELINES)}")
+        for i in self.interventions:
+            if i not in INTERVENTIONS:
+                raise ConfigError(f"[evaluate] interventions: {i!r} is not one of {', '.join(INTERVENTIONS)}")
+        _positive("evaluate", "trials", self.trials)
+        _positive("evaluate", "workers", self.workers)
+        _positive("evaluate", "video", self.video, zero=True)
+
+
+@dataclass(frozen=True)
+class AnalysisStage:
+    """Saliency (``frames`` per figure), attention (at most ``attention_frames`` frames per
+    model x weather) and the causal coefficients of the continuous-time runs."""
+
+    frames: int = 4
+    attention_frames: int = 40
+    weathers: tuple[str, ...] = ("clear", "fog")
+
+    def __post_init__(self) -> None:
+        from causalnav.weather import resolve_weather_name
+
+        object.__setattr__(self, "weathers", _strings("analysis", "weathers", self.weathers))
+        for w in self.weathers:
+            resolve_weather_name(w)
+        _positive("analysis", "frames", self.frames)
+        _positive("analysis", "attention_frames", self.attention_frames)
+
+
+STAGE_TYPES = {"data": DataStage, "train": TrainStage, "evaluate": EvaluateStage, "analysis": AnalysisStage}
+
+
+@dataclass(frozen=True)
+class Preset:
+    """A whole reproduction: its name, the seed, and the size of every stage."""
+
+    name: str
+    version: int = PRESET_VERSION
+    description: str = ""
+    seed: int = 0
+    data: DataStage = field(default_factory=DataStage)
+    train: TrainStage = field(default_factory=TrainStage)
+    evaluate: EvaluateStage = field(default_factory=EvaluateStage)
+    analysis: AnalysisStage = field(default_factory=AnalysisStage)
+
+    def __post_init__(self) -> None:
+        if self.version != PRESET_VERSION:
+            raise ConfigError(f"preset {self.name!r} has version {self.version!r}; this causalnav "
+                              f"reads version {PRESET_VERSION}: start from a shipped preset")
+        _positive("preset", "seed", self.seed, zero=True)
+
+    @property
+    def protocols(self) -> tuple[str, ...]:
+        return tuple(PROTOCOL_OF_YAW[y] for y in self.data.yaw)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def to_toml(self) -> str:
+        """The preset as TOML (what ``reproduce`` stores in its output folder)."""
+        lines = [f"name = {_toml(self.name)}", f"version = {self.version}",
+                 f"description = {_toml(self.description)}", f"seed = {self.seed}"]
+        for stage in STAGE_TYPES:
+            lines += ["", f"[{stage}]"]
+            lines += [f"{k} = {_toml(v)}" for k, v in dataclasses.asdict(getattr(self, stage)).items()]
+        return "\n".join(lines) + "\n"
+
+
+def _toml(value: Any) -> str:
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return repr(value)
+
+
+def preset_from_dict(raw: dict[str, Any], source: str) -> Preset:
+    """Build and validate a preset from parsed TOML; unknown keys are named with the allowed ones."""
+    top = {f.name for f in dataclasses.fields(Preset)}
+    unknown = sorted(set(raw) - top)
+    if unknown:
+        raise ConfigError(f"{source}: unknown key(s) {unknown}; allowed at the top: {sorted(top)}")
+    if "name" not in raw:
+        raise ConfigError(f"{source}: the preset needs a name")
+    kwargs: dict[str, Any] = {k: v for k, v in raw.items() if k not in STAGE_TYPES}
+    for stage, cls in STAGE_TYPES.items():
+        section = raw.get(stage, {})
+        if not isinstance(section, dict):
+            raise ConfigError(f"{source}: [{stage}] must be a table")
+        allowed = {f.name for f in dataclasses.fields(cls)}
+        bad = sorted(set(section) - allowed)
+        if bad:
+            raise ConfigError(f"{source}: unknown key(s) {bad} in [{stage}]; allowed: {sorted(allowed)}")
+        kwargs[stage] = cls(**section)
+    return Preset(**kwargs)
+
+
+def load_preset(name_or_path: str | Path) -> Preset:
+    """A shipped preset by name, or a TOML file by path."""
+    text: str
+    source = str(name_or_path)
+    if str(name_or_path) in PRESET_NAMES:
+        text = resources.files("causalnav.reproduce").joinpath(f"presets/{name_or_path}.toml").read_text()
+    else:
+        path = Path(name_or_path)
+        if not path.is_file():
+            raise ConfigError(f"unknown preset {source!r}: give one of {', '.join(PRESET_NAMES)} or the "
+                              "path of a preset file (copy one from causalnav/reproduce/presets/)")
+        text = path.read_text()
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise DataError(f"{source} is not valid TOML ({err})") from err
+    return preset_from_dict(raw, source)

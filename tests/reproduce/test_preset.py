@@ -1,0 +1,71 @@
+"""Presets: the shipped ones load, a copy loads, bad keys and values are named."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from causalnav.errors import ConfigError
+from causalnav.reproduce import PRESET_NAMES, load_preset
+from causalnav.reproduce.pipeline import Plan, check_out
+
+
+@pytest.mark.parametrize("name", PRESET_NAMES)
+def test_shipped_presets_load_and_round_trip(name: str, tmp_path: Path) -> None:
+    preset = load_preset(name)
+    assert preset.name == name and preset.protocols == ("paper", "free")
+    copy = tmp_path / "mine.toml"
+    copy.write_text(preset.to_toml())
+    assert load_preset(copy) == preset
+
+
+def test_paper_preset_has_the_papers_sizes() -> None:
+    p = load_preset("paper")
+    assert p.data.image_size == 256 and len(p.train.seeds) == 5 and p.evaluate.trials == 50
+    assert {"cnn", "lstm", "odernn", "ctgru", "ncp"} <= set(p.train.models)
+
+
+def test_bad_presets_name_what_is_wrong(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match=r"unknown preset 'huge'.*smoke, quick, paper"):
+        load_preset("huge")
+    text = load_preset("smoke").to_toml()
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace("[train]", "[train]\nlearning_rate = 0.1"))
+    with pytest.raises(ConfigError, match=r"unknown key\(s\) \['learning_rate'\] in \[train\]; allowed:.*epochs"):
+        load_preset(bad)
+    bad.write_text("flavour = 'mint'\n" + text)
+    with pytest.raises(ConfigError, match=r"unknown key\(s\) \['flavour'\]; allowed at the top"):
+        load_preset(bad)
+    bad.write_text(text.replace('models = ["ncp", "cnn"]', 'models = ["ncp", "gpt"]'))
+    with pytest.raises(ConfigError, match="unknown model 'gpt'"):
+        load_preset(bad)
+    bad.write_text(text.replace("image_size = 32", "image_size = 16"))
+    with pytest.raises(ConfigError, match="at least 30 px"):
+        load_preset(bad)
+
+
+def test_out_of_another_preset_is_refused(tmp_path: Path) -> None:
+    smoke = load_preset("smoke")
+    check_out(tmp_path / "r", smoke)
+    check_out(tmp_path / "r", smoke)  # the same preset continues
+    with pytest.raises(ConfigError, match=r"another preset.*--preset .*preset.toml"):
+        check_out(tmp_path / "r", load_preset("quick"))
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "notes.txt").write_text("mine")
+    with pytest.raises(ConfigError, match="not empty"):
+        check_out(tmp_path / "other", smoke)
+
+
+def test_plan_pairs_runs_with_the_cells_of_their_task(tmp_path: Path) -> None:
+    plan = Plan.of(load_preset("smoke"), tmp_path)
+    assert len(plan.datasets) == 2 and len(plan.runs) == 4  # 2 yaw rules x 2 models x 1 seed
+    configs = plan.evaluations()
+    protocols = {c.protocol for c in configs}
+    assert protocols == {"paper", "free"}
+    for c in configs:
+        runs = [p for p in c.pilots if "/" in p]
+        yaw = "target" if c.protocol == "paper" else "velocity"
+        assert runs and all(f"yaw-{yaw}" in p for p in runs)
+        assert {"expert", "straight", "forward"} <= set(c.pilots)
+    assert any(c.intervention == "move-target" for c in configs)

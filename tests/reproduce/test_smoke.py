@@ -1,0 +1,118 @@
+"""The README's first command, end to end: `reproduce --preset smoke` into a temp folder.
+
+Every stage runs for real on tiny sizes (collection on the simulator, training, closed-loop
+flights, saliency, attention, causal coefficients, the report); the tests check what it wrote,
+that a rerun reuses all of it, and that the report renders in a real browser.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from causalnav.reproduce import Result, load_preset, reproduce
+from causalnav.reproduce.pipeline import STAGES
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory: pytest.TempPathFactory) -> Result:
+    return reproduce(load_preset("smoke"), tmp_path_factory.mktemp("smoke") / "results", progress=False)
+
+
+def test_every_artifact_exists(smoke: Result) -> None:
+    out = smoke.out
+    for yaw in ("target", "velocity"):
+        assert (out / "data" / f"static-forest-yaw-{yaw}" / "manifest.json").is_file()
+        for model in ("ncp", "cnn"):
+            run = out / "runs" / f"yaw-{yaw}" / "static-forest" / model / "seed0"
+            assert (run / "best.ckpt").is_file() and json.loads((run / "summary.json").read_text())["finished"]
+        assert (out / "tables" / f"yaw-{yaw}" / "validation.md").is_file()
+    cells = {p.parent.relative_to(out / "evals") for p in (out / "evals").rglob("episodes.csv")}
+    for pilot in ("expert", "straight", "forward", "ncp-seed0-static-forest", "cnn-seed0-static-forest"):
+        for protocol in ("paper", "free"):
+            for cell in ("static-clear", "static-detour-clear", "static-clear+move-target"):
+                assert Path(pilot) / protocol / "forest" / cell in cells, (pilot, protocol, cell)
+    assert list((out / "evals").rglob("videos/trial000.mp4"))
+    analysis = out / "analysis"
+    assert len(list(analysis.glob("explain/*/episode*-figure.png"))) >= 2
+    assert len(list(analysis.glob("explain/*/episode*-saliency.mp4"))) >= 2
+    assert len(list(analysis.glob("attention/*/attention.csv"))) == 2
+    assert len(list(analysis.glob("causal/*/causal.npz"))) == 2  # the ncp runs only
+    assert smoke.report == out / "report" / "report.html" and (out / "report" / "report.md").is_file()
+    assert set(smoke.seconds) == set(STAGES)
+    assert json.loads((out / "timings.json").read_text())["runs"][-1]["seconds"].keys() == set(STAGES)
+
+
+def test_tables_have_the_expected_rows_and_columns(smoke: Result) -> None:
+    from causalnav.evaluation.table import build_closed_loop_table
+
+    table = build_closed_loop_table(smoke.out / "evals")
+    assert table.groups() == [("free", "forest"), ("paper", "forest")]
+    for protocol, world in table.groups():
+        assert table.rows(protocol, world) == ["expert", "straight", "forward", "cnn", "ncp"]
+        assert table.cells(protocol, world) == ["static-clear", "static-clear+move-target", "static-detour-clear"]
+        assert all(e.n == 2 for e in table.entries.values())
+    text = (smoke.out / "report" / "report.md").read_text()
+    for heading in ("## Findings", "## Setup", "## Worlds and weathers", "## Offline", "## Closed loop",
+                    "## What the networks look at", "### Attention on the target", "### Causal coefficients"):
+        assert heading in text, heading
+    assert "Best constant" in text or "best constant" in text
+    assert "(48%)" in text  # the paper's static-clear NCP number beside ours
+    for verdict in ("supports", "contradicts", "cannot tell apart", "no data"):
+        if verdict in text:
+            break
+    else:
+        pytest.fail("no verdict in the findings")
+
+
+def test_a_rerun_reuses_everything(smoke: Result) -> None:
+    out = smoke.out
+    watched = [*out.rglob("*.ckpt"), *out.rglob("episodes.jsonl"), *out.glob("data/*/manifest.json"),
+               *out.rglob("causal.npz"), *out.rglob("attention.csv")]
+    before = {p: p.stat().st_mtime_ns for p in watched}
+    again = reproduce(load_preset("smoke"), out, progress=False)
+    assert {p: p.stat().st_mtime_ns for p in watched} == before
+    assert len(json.loads((out / "timings.json").read_text())["runs"]) == 2
+    assert again.report is not None and again.report.is_file()
+
+
+def test_the_report_renders_in_chromium(smoke: Result, tmp_path: Path) -> None:
+    import imageio.v3 as iio
+
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    assert browser, "Debian's chromium is needed (.ci/run installs it)"
+    flags = [browser, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+             "--disable-component-update", "--no-first-run", "--disable-sync", "--hide-scrollbars",
+             f"--user-data-dir={tmp_path / 'profile'}"]
+    url = smoke.report.as_uri()  # type: ignore[union-attr]
+    dom = subprocess.run([*flags, "--dump-dom", url], capture_output=True, text=True, timeout=120).stdout
+    assert dom.count("<table") >= 4 and dom.count('src="data:image/png;base64,') >= 5
+    shot = tmp_path / "report.png"
+    subprocess.run([*flags, "--window-size=1280,2400", f"--screenshot={shot}", url],
+                   capture_output=True, timeout=120, check=True)
+    pixels = iio.imread(shot)[..., :3].astype(np.float64)
+    assert pixels.shape[0] >= 2000
+    assert pixels.std() > 20  # text, tables and figures, not a blank page
+    assert (np.abs(np.diff(pixels, axis=0)).sum(-1) > 30).mean() > 0.01  # many edges: rendered content
+
+
+def test_a_failing_stage_stops_the_run_and_keeps_what_finished(smoke: Result, monkeypatch: pytest.MonkeyPatch,
+                                                                tmp_path: Path) -> None:
+    import causalnav.reproduce.stages as stages
+
+    def broken(plan: object, view: object) -> None:
+        raise RuntimeError("analysis exploded")
+
+    monkeypatch.setattr(stages, "stage_analysis", broken)
+    runs = len(json.loads((smoke.out / "timings.json").read_text())["runs"])
+    with pytest.raises(RuntimeError, match="analysis exploded"):
+        reproduce(load_preset("smoke"), smoke.out, progress=False)
+    timings = json.loads((smoke.out / "timings.json").read_text())
+    assert len(timings["runs"]) == runs + 1 and "analysis" in timings["runs"][-1]["seconds"]
+    assert all((smoke.out / "runs" / "yaw-target" / "static-forest" / m / "seed0" / "best.ckpt").is_file()
+               for m in ("ncp", "cnn"))
