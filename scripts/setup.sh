@@ -3,7 +3,8 @@
 #   - Mesa's EGL/OSMesa libraries so MuJoCo renders offscreen,
 #   - torch 2.13.0 first (on this project's machines that is the CPU wheel on disk; elsewhere set
 #     TORCH_SPEC, e.g. TORCH_SPEC="torch --index-url https://download.pytorch.org/whl/cu124"),
-#   - the package itself, editable, with its test tools.
+#   - the package itself, editable, with its test tools and the Cosys-AirSim client (the AirSim
+#     backend's tests talk to a stand-in simulator through it).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 SUDO=""
@@ -20,5 +21,5 @@ if command -v apt-get >/dev/null; then
 fi
 PY=${PYTHON:-python3}
 $PY -m pip install -q ${TORCH_SPEC:-torch==2.13.0}
-$PY -m pip install -q -e ".[dev]"
+$PY -m pip install -q -e ".[dev,airsim]"
 echo "causalnav installed: $($PY -c 'import causalnav; print(causalnav.code_version())')"

@@ -80,7 +80,7 @@ def episode_attrs(env: Any, env_id: str, *, weather: str, weather_intensity: flo
         "weather": weather,
         "weather_intensity": float(weather_intensity),
         "episode_seed": int(seed),
-        "world_seed": int(env.world_seed),
+        "world_seed": None if env.world_seed is None else int(env.world_seed),  # None: no procedural world
         "world": env.world_info(),
         "image_size": int(image_size),
         "control_rate_hz": float(env.control_rate_hz),

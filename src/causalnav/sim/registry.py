@@ -2,7 +2,9 @@
 
 ``gymnasium.make("causalnav/Forest-v0", weather="Clear-v0", image_size=128, task=None)`` gives
 `TimeLimit(600 steps = 30 s)` around `WeatherWrapper` around `CausalNavEnv(world="forest")`.
-Importing this module imports gymnasium but neither mujoco nor the env (entry points are strings).
+``causalnav/AirSim-v0`` is the same contract on a running Cosys-AirSim (`make_airsim`).
+Importing this module imports gymnasium but neither mujoco, the envs nor the AirSim client
+(entry points are strings).
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ MAX_EPISODE_STEPS = 30 * CONTROL_RATE_HZ
 ENV_WORLDS: dict[str, str] = {
     "causalnav/Forest-v0": "forest",
     "causalnav/Neighborhood-v0": "neighborhood",
+    "causalnav/AirSim-v0": "airsim",
 }
 ENV_IDS: tuple[str, ...] = tuple(ENV_WORLDS)
 
@@ -47,9 +50,48 @@ def make_neighborhood(**kwargs: Any) -> gym.Env:
     return make_env("neighborhood", **kwargs)
 
 
+def make_airsim(weather: Any = "Clear-v0", intensity: float = 1.0, image_size: int = 128, task: Any = None,
+                render_mode: str | None = None, **config: Any) -> gym.Env:
+    """Entry point of ``causalnav/AirSim-v0``: `AirSimEnv` on the Cosys-AirSim at ``address``.
+
+    ``config`` holds `AirSimConfig` fields, over those of the JSON file named by
+    ``$CAUSALNAV_AIRSIM_CONFIG`` (so the CLI reaches a custom map: asset names, bounds, ...);
+    ``address`` defaults to ``$CAUSALNAV_AIRSIM_ADDRESS``, else ``127.0.0.1:41451``. With
+    ``weather_mode="simulator"`` (default) the weather is the simulator's own; with
+    ``"postprocess"`` the simulator stays clear and `WeatherWrapper` applies causalnav's weather to
+    the frames. Without the ``cosysairsim`` client installed this raises
+    ``ConfigError`` saying what to install.
+    """
+    import os
+
+    from causalnav.sim.airsim.client import ADDRESS_ENV, DEFAULT_ADDRESS, import_client
+
+    import_client()  # say what to install before anything else
+    from causalnav.sim.airsim.config import CONFIG_ENV, AirSimConfig, config_file
+    from causalnav.sim.airsim.env import AirSimEnv
+
+    config = {**config_file(os.environ.get(CONFIG_ENV)), **config}
+    config.setdefault("address", os.environ.get(ADDRESS_ENV) or DEFAULT_ADDRESS)
+    cfg = AirSimConfig.from_dict(config)
+    if cfg.weather_mode == "simulator":
+        if not isinstance(weather, str):
+            from causalnav.errors import ConfigError
+
+            raise ConfigError("weather_mode='simulator' takes a weather id or alias, not a Weather object")
+        return AirSimEnv(image_size=image_size, task=task, config=cfg, sim_weather=weather,
+                         sim_weather_intensity=intensity, render_mode=render_mode)
+    from causalnav.weather import make_weather
+    from causalnav.weather.wrapper import WeatherWrapper
+
+    weather_obj = make_weather(weather, intensity) if isinstance(weather, str) else weather
+    return WeatherWrapper(AirSimEnv(image_size=image_size, task=task, config=cfg, render_mode=render_mode),
+                          weather_obj)
+
+
 def register_envs() -> None:
     """Register the causalnav ids with gymnasium (idempotent)."""
-    for env_id, entry in (("causalnav/Forest-v0", "make_forest"), ("causalnav/Neighborhood-v0", "make_neighborhood")):
+    for env_id, entry in (("causalnav/Forest-v0", "make_forest"), ("causalnav/Neighborhood-v0", "make_neighborhood"),
+                          ("causalnav/AirSim-v0", "make_airsim")):
         if env_id not in gym.registry:
             gym.register(id=env_id, entry_point=f"causalnav.sim.registry:{entry}",
                          max_episode_steps=MAX_EPISODE_STEPS)
