@@ -118,8 +118,8 @@ def test_stationary_episode_is_left_out(tmp_path: Path) -> None:
 
 
 def test_bad_arguments() -> None:
-    with pytest.raises(ConfigError, match="split='test'"):
-        WindowDataset("unused", "test")
+    with pytest.raises(ConfigError, match="split='holdout'"):  # "test" is a split now
+        WindowDataset("unused", "holdout")
     with pytest.raises(ConfigError, match="window=0"):
         WindowDataset("unused", "train", window=0)
     with pytest.raises(ConfigError, match="stride=0"):

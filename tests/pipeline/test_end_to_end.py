@@ -32,7 +32,8 @@ def real_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def test_collected_dataset_is_complete_and_split(real_dataset: Path) -> None:
     ds = open_dataset(real_dataset)
     assert len(ds.entries) == 4 and not ds.skipped
-    assert sorted(e.split for e in ds.entries) == ["train", "train", "train", "val"]
+    # collect holds out a test split by default (test_fraction 0.2: 1 of 4 episodes)
+    assert sorted(e.split for e in ds.entries) == ["test", "train", "train", "val"]
     assert all(e.length >= 65 for e in ds.entries)
 
 

@@ -62,12 +62,12 @@ def blob_episode(length: int, image_size: int, seed: int) -> Episode:
 
 def write_blob_dataset(path: Path, *, episodes: int = 4, length: int = 80, image_size: int = 32,
                        world: str = "forest", task: str = "static", seed: int = 0,
-                       val_fraction: float = 0.25) -> Path:
+                       val_fraction: float = 0.25, test_fraction: float = 0.0) -> Path:
     """Write a dataset folder of :func:`blob_episode` episodes; return its path."""
     config = {"task": task, "world": world, "weather": "Clear-v0", "image_size": image_size,
               "seed": seed}
     writer = DatasetWriter(path, config, requested_episodes=episodes, val_fraction=val_fraction,
-                           split_seed=seed)
+                           split_seed=seed, test_fraction=test_fraction)
     for slot in range(episodes):
         ep_seed = int(np.random.SeedSequence([seed, slot]).generate_state(1)[0])
         writer.write(slot, blob_episode(length, image_size, ep_seed), seed=ep_seed, attempt=0)
@@ -76,7 +76,8 @@ def write_blob_dataset(path: Path, *, episodes: int = 4, length: int = 80, image
 
 @pytest.fixture(scope="session")
 def make_dataset() -> Callable[..., Path]:
-    """``make_dataset(path, episodes=4, length=80, image_size=32, world=..., task=...)``."""
+    """``make_dataset(path, episodes=4, length=80, image_size=32, world=..., task=...,
+    val_fraction=0.25, test_fraction=0.0)``."""
     return write_blob_dataset
 
 

@@ -149,8 +149,8 @@ def test_sigkilled_run_resumes_to_the_same_weights(
     assert_same_training_state(straight_run, run_dir)
 
 
-def _val_loss(policy: torch.nn.Module, dataset: Path, window: int) -> float:
-    windows = WindowDataset(dataset, "val", window=window, stride=window)
+def _val_loss(policy: torch.nn.Module, dataset: Path, window: int, stride: int) -> float:
+    windows = WindowDataset(dataset, "val", window=window, stride=stride)
     total, count = torch.zeros(()), torch.zeros(())
     with torch.no_grad():
         for i in range(len(windows)):
@@ -181,7 +181,9 @@ def test_checkpoint_carries_its_config_and_load_policy_flies(
     assert direction2.shape == (1, 3)
     # the loaded best checkpoint reproduces the best validation loss of the summary
     summary = json.loads((straight_run / "summary.json").read_text())
-    assert _val_loss(policy, blob_dataset, 16) == pytest.approx(summary["best_val_loss"], abs=1e-5)
+    stride = meta["train_config"]["val_stride"]  # validation windows overlap by default
+    assert _val_loss(policy, blob_dataset, 16, stride) == pytest.approx(summary["best_val_loss"],
+                                                                         abs=1e-5)
     # a checkpoint file works as well as the run folder
     last = load_policy(straight_run / "last.ckpt")
     assert all(torch.equal(a, b) for a, b in zip(last.state_dict().values(),
@@ -228,7 +230,8 @@ def test_every_registered_model_trains_and_flies(
     policy = load_policy(run_dir, model=model)
     # the recorded best validation loss is what the loaded best checkpoint scores
     config = small_config(model=model)
-    assert _val_loss(policy, Path(config.data), config.window) == pytest.approx(
+    assert config.val_stride is not None
+    assert _val_loss(policy, Path(config.data), config.window, config.val_stride) == pytest.approx(
         summary["best_val_loss"], abs=1e-5)
     direction, _ = policy.step(torch.rand(2, 3, 32, 32))
     assert direction.shape == (2, 3) and torch.isfinite(direction).all()

@@ -18,15 +18,20 @@ def validation_command(
     runs: Annotated[Path, typer.Argument(help="Runs folder written by causalnav train.")] = Path("runs"),
     out: Annotated[Path | None, typer.Option("--out", "-o", help="Folder for validation.md/.csv (default: RUNS).")] = None,
 ) -> None:
-    """Best validation loss per model x task x world, mean ± std over seeds, beside the paper's."""
+    """Best validation loss per model x task x world, mean ± std over seeds, beside the paper's;
+    then per task x world the held-out test loss and the verdict against the best constant."""
+    import sys
+
     from rich.console import Console
 
-    from causalnav.training.validation_table import build_validation_table
+    from causalnav.training.validation_table import LEGEND, build_validation_table
 
     table = build_validation_table(runs)
-    console = Console()
+    # a pipe or a file gets the wide tables whole; a terminal keeps its own width
+    console = Console(width=None if sys.stdout.isatty() else 160)
     for rich_table in table.rich_tables():
         console.print(rich_table)
+    console.print(LEGEND, highlight=False)
     md_path, csv_path = table.write(out if out is not None else runs)
     console.print(f"wrote {md_path} and {csv_path}")
 

@@ -26,6 +26,15 @@ def parse_overrides(items: list[str]) -> dict[str, Any]:
     return overrides
 
 
+def _summary_of(run_dir: Path) -> dict[str, Any] | None:
+    """The run's summary, or ``None`` in a DDP process other than rank 0 (it prints nothing)."""
+    import os
+
+    if int(os.environ.get("LOCAL_RANK", "0") or 0) != 0 or int(os.environ.get("NODE_RANK", "0") or 0) != 0:
+        return None
+    return dict(json.loads((run_dir / "summary.json").read_text()))
+
+
 def register(app: typer.Typer) -> None:
     """Add this module's commands to the top-level app."""
 
@@ -40,11 +49,13 @@ def register(app: typer.Typer) -> None:
         lr: Annotated[float, typer.Option(help="Adam learning rate.")] = 5e-4,
         window: Annotated[int, typer.Option(help="Steps per window.")] = 64,
         stride: Annotated[int | None, typer.Option(help="Records between training windows (default: the dataset's, 1).")] = None,
-        val_stride: Annotated[int | None, typer.Option(help="Records between validation windows (default: window).")] = None,
+        val_stride: Annotated[int | None, typer.Option(help="Records between validation and test windows (default: 8, overlapping windows).")] = None,
         val_fraction: Annotated[float | None, typer.Option(help="Re-split episodes (default: the dataset's split).")] = None,
+        test_fraction: Annotated[float | None, typer.Option(help="Re-split the held-out test episodes (default: the dataset's split; 0: none).")] = None,
         workers: Annotated[int, typer.Option(help="DataLoader worker processes.")] = 0,
         device: Annotated[str, typer.Option(help="auto, cpu, gpu, cuda or mps.")] = "auto",
-        devices: Annotated[int, typer.Option(help="Number of devices (more than 1: data-parallel).")] = 1,
+        devices: Annotated[int, typer.Option(help="Number of devices, or CPU processes (more than 1: data-parallel, DDP); --batch-size is shared by them.")] = 1,
+        strategy: Annotated[str, typer.Option(help="auto or ddp (one process per device; gloo on CPU).")] = "auto",
         precision: Annotated[str, typer.Option(help="Lightning precision, e.g. 32-true, bf16-mixed.")] = "32-true",
         limit_batches: Annotated[int | None, typer.Option(help="At most this many training batches per epoch.")] = None,
         limit_val_batches: Annotated[int | None, typer.Option(help="At most this many validation batches per epoch.")] = None,
@@ -63,7 +74,8 @@ def register(app: typer.Typer) -> None:
             TrainConfig(
                 model=m, data=str(data), seed=s, epochs=epochs, batch_size=batch_size, lr=lr,
                 window=window, stride=stride, val_stride=val_stride, val_fraction=val_fraction,
-                num_workers=workers, out=str(out), device=device, devices=devices,
+                test_fraction=test_fraction, num_workers=workers, out=str(out), device=device,
+                devices=devices, strategy=strategy,
                 precision=precision, limit_train_batches=limit_batches,
                 limit_val_batches=limit_val_batches, model_overrides=overrides,
                 threads=threads, in_memory=in_memory, progress_bar=progress,
@@ -74,9 +86,16 @@ def register(app: typer.Typer) -> None:
         console = Console()
         for config in configs:
             run_dir = train(config)
-            summary = json.loads((run_dir / "summary.json").read_text())
+            summary = _summary_of(run_dir)
+            if summary is None:  # a DDP process other than rank 0: the files are rank 0's
+                continue
+            test = ("no test split" if summary.get("test_loss") is None
+                    else f"test loss {summary['test_loss']:.4f}")
+            constant = summary.get("constant_val_loss")
             console.print(
                 f"[bold]{run_dir}[/bold]: best val loss {summary['best_val_loss']:.4f} "
-                f"(epoch {summary['best_epoch']}), untrained {summary['untrained_val_loss']:.4f}, "
+                f"(epoch {summary['best_epoch']}), {test}, best constant "
+                f"{float('nan') if constant is None else constant:.4f} (val), untrained "
+                f"{summary['untrained_val_loss']:.4f}, "
                 f"{summary['windows_per_s'] or float('nan'):.1f} windows/s"
             )

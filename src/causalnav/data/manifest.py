@@ -10,15 +10,18 @@ write the same bytes. Layout::
       "config": {...},                 # dataset config (task, world, weather, image size, seed, ...)
       "requested_episodes": 200,
       "image_size": [128, 128] | null, # (H, W) of every image in the store
-      "split": {"val_fraction": 0.2, "seed": 0},
+      "split": {"val_fraction": 0.2, "test_fraction": 0.2, "seed": 0},
       "episodes": [{"slot": 0, "name": "000000", "seed": 123, "attempt": 0, "length": 412,
                     "split": "train", "checksum": "sha256:..."}, ...]
     }
 
 Splits are by episode and seeded: the ``requested_episodes`` slots are permuted with
-``numpy.random.default_rng([seed, SPLIT_STREAM])`` and the first ``round(n * val_fraction)``
-(at least 1 when ``0 < val_fraction`` and ``n >= 2``) are validation, so a slot's split does not
-depend on the order in which episodes finish.
+``numpy.random.default_rng([seed, SPLIT_STREAM])``; the first ``n_test`` slots of the permutation
+are the held-out test split, the next ``n_val`` the validation split and the rest train (see
+:func:`split_counts`). A slot's split therefore does not depend on the order in which episodes
+finish, and re-splitting validation with another ``val_fraction`` leaves the test split as it was.
+Manifests written before test splits existed have no ``test_fraction`` (read as 0: no test
+split) and keep exactly the train/val split they were written with.
 """
 
 from __future__ import annotations
@@ -36,7 +39,7 @@ from causalnav.errors import ConfigError, DataError
 MANIFEST_NAME = "manifest.json"
 FORMAT = "causalnav-dataset"
 FORMAT_VERSION = 1
-SPLITS = ("train", "val")
+SPLITS = ("train", "val", "test")
 #: Sub-stream id of the split permutation (``default_rng([seed, SPLIT_STREAM])``).
 SPLIT_STREAM = 0x5B11
 
@@ -47,9 +50,10 @@ class EpisodeEntry:
 
     ``slot``: index 0..requested-1; ``name``: group name under ``episodes/`` (zero-padded slot);
     ``seed``: the episode seed it was flown with; ``attempt``: which attempt filled the slot;
-    ``length``: records T; ``split``: ``"train"`` or ``"val"``; ``checksum``: ``"sha256:<hex>"``
-    over all arrays (see :func:`causalnav.data.store.episode_checksum`); ``failures``: the abort
-    reasons of the attempts before the kept one (``"collision"``, ``"timeout"``, ...).
+    ``length``: records T; ``split``: ``"train"``, ``"val"`` or ``"test"``; ``checksum``:
+    ``"sha256:<hex>"`` over all arrays (see :func:`causalnav.data.store.episode_checksum`);
+    ``failures``: the abort reasons of the attempts before the kept one (``"collision"``,
+    ``"timeout"``, ...).
     """
 
     slot: int
@@ -86,27 +90,56 @@ def slot_name(slot: int) -> str:
     return f"{slot:06d}"
 
 
-def validate_split_settings(val_fraction: float) -> None:
-    """Raise ``ConfigError`` unless ``0 <= val_fraction < 1``."""
-    if not isinstance(val_fraction, (int, float)) or not 0.0 <= float(val_fraction) < 1.0:
-        raise ConfigError(f"val_fraction={val_fraction!r}; use a number in [0, 1), e.g. 0.2")
+def validate_split_settings(val_fraction: float, test_fraction: float = 0.0) -> None:
+    """Raise ``ConfigError`` unless ``0 <= val_fraction < 1``, ``0 <= test_fraction < 1`` and
+    their sum is below 1 (training keeps a share)."""
+    for name, value in (("val_fraction", val_fraction), ("test_fraction", test_fraction)):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                or not 0.0 <= float(value) < 1.0:
+            raise ConfigError(f"{name}={value!r}; use a number in [0, 1), e.g. 0.2")
+    if float(val_fraction) + float(test_fraction) >= 1.0:
+        raise ConfigError(
+            f"val_fraction={val_fraction!r} + test_fraction={test_fraction!r} leave no episode "
+            "for training; make their sum smaller than 1, e.g. 0.2 and 0.2"
+        )
 
 
-def assign_splits(n_slots: int, val_fraction: float, seed: int) -> list[str]:
-    """Split of each slot 0..n_slots-1 (``"train"``/``"val"``), seeded, by episode.
+def split_counts(n_slots: int, val_fraction: float, test_fraction: float = 0.0) -> tuple[int, int]:
+    """``(n_val, n_test)`` episodes of a dataset of ``n_slots`` slots.
 
     ``n_val = round(n_slots * val_fraction)``, at least 1 when ``val_fraction > 0`` and
-    ``n_slots >= 2``, and at most ``n_slots - 1`` so training always has an episode.
+    ``n_slots >= 2``, at most ``n_slots - 1``; ``n_test = round(n_slots * test_fraction)``, at
+    least 1 when ``test_fraction > 0`` and ``n_slots >= 3``, at most what leaves training one
+    episode. With ``test_fraction = 0`` this is the rule of datasets written before test splits.
     """
-    validate_split_settings(val_fraction)
+    validate_split_settings(val_fraction, test_fraction)
     if n_slots <= 0:
-        return []
+        return 0, 0
     n_val = round(n_slots * val_fraction)
     if val_fraction > 0 and n_slots >= 2:
         n_val = min(max(n_val, 1), n_slots - 1)
+    n_test = round(n_slots * test_fraction)
+    if test_fraction > 0 and n_slots >= 3:
+        n_test = max(n_test, 1)
+    n_test = max(0, min(n_test, n_slots - 1 - n_val))
+    return n_val, n_test
+
+
+def assign_splits(n_slots: int, val_fraction: float, seed: int,
+                  test_fraction: float = 0.0) -> list[str]:
+    """Split of each slot 0..n_slots-1 (``"train"``/``"val"``/``"test"``), seeded, by episode.
+
+    The slots are permuted with ``default_rng([seed, SPLIT_STREAM])``; the first ``n_test`` are
+    test, the next ``n_val`` validation (counts from :func:`split_counts`), the rest training.
+    """
+    n_val, n_test = split_counts(n_slots, val_fraction, test_fraction)
+    if n_slots <= 0:
+        return []
     order = np.random.default_rng([int(seed), SPLIT_STREAM]).permutation(n_slots)
     splits = ["train"] * n_slots
-    for slot in order[:n_val]:
+    for slot in order[:n_test]:
+        splits[int(slot)] = "test"
+    for slot in order[n_test:n_test + n_val]:
         splits[int(slot)] = "val"
     return splits
 
@@ -122,11 +155,13 @@ class Manifest:
     code_version: str
     image_size: tuple[int, int] | None = None
     episodes: dict[int, EpisodeEntry] | None = None
+    #: share of episodes in the held-out test split (0: none, as in datasets written before it)
+    test_fraction: float = 0.0
 
     def __post_init__(self) -> None:
         if self.episodes is None:
             self.episodes = {}
-        validate_split_settings(self.val_fraction)
+        validate_split_settings(self.val_fraction, self.test_fraction)
         if self.requested_episodes < 1:
             raise ConfigError(
                 f"requested_episodes={self.requested_episodes}; ask for at least 1 episode"
@@ -134,7 +169,17 @@ class Manifest:
 
     def split_of(self, slot: int) -> str:
         """The split a slot belongs to (from the seeded permutation)."""
-        return assign_splits(self.requested_episodes, self.val_fraction, self.split_seed)[slot]
+        return self.splits()[slot]
+
+    def splits(self) -> list[str]:
+        """The split of every slot 0..requested_episodes-1."""
+        return assign_splits(self.requested_episodes, self.val_fraction, self.split_seed,
+                             self.test_fraction)
+
+    @property
+    def has_test_split(self) -> bool:
+        """Whether the dataset holds out test episodes (``False`` for older datasets)."""
+        return "test" in self.splits()
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able form; episodes sorted by slot."""
@@ -146,7 +191,8 @@ class Manifest:
             "config": self.config,
             "requested_episodes": self.requested_episodes,
             "image_size": list(self.image_size) if self.image_size else None,
-            "split": {"val_fraction": self.val_fraction, "seed": self.split_seed},
+            "split": {"val_fraction": self.val_fraction, "test_fraction": self.test_fraction,
+                      "seed": self.split_seed},
             "episodes": [self.episodes[k].to_dict() for k in sorted(self.episodes)],
         }
 
@@ -170,6 +216,8 @@ class Manifest:
                 config=dict(d["config"]),
                 requested_episodes=int(d["requested_episodes"]),
                 val_fraction=float(d["split"]["val_fraction"]),
+                # absent in manifests written before test splits: no test split
+                test_fraction=float(d["split"].get("test_fraction", 0.0)),
                 split_seed=int(d["split"]["seed"]),
                 code_version=str(d["code_version"]),
                 image_size=(int(size[0]), int(size[1])) if size else None,

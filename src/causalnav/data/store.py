@@ -212,8 +212,9 @@ class DatasetWriter:
     """Create a dataset folder or reopen it to resume.
 
     ``config`` (JSON-able dict: task, world, weather, image size, seed, ...) together with
-    ``requested_episodes``, ``val_fraction`` and ``split_seed`` identify the dataset: reopening a
-    folder with different values raises ``ConfigError`` naming the differences. A non-empty
+    ``requested_episodes``, ``val_fraction``, ``test_fraction`` and ``split_seed`` identify the
+    dataset: reopening a folder with different values raises ``ConfigError`` naming the
+    differences (a dataset written before test splits stores ``test_fraction`` 0). A non-empty
     folder that is not a causalnav dataset raises ``DataError``. On reopening, every stored
     episode is checked (``verify="full"``: decoded and compared with its SHA-256; ``"quick"``:
     metadata and chunk files only) and one that fails is set aside in ``.corrupt/`` so that its
@@ -228,6 +229,7 @@ class DatasetWriter:
         requested_episodes: int,
         val_fraction: float = 0.2,
         split_seed: int = 0,
+        test_fraction: float = 0.0,
         verify: str = "full",
     ) -> None:
         from causalnav import code_version
@@ -240,7 +242,7 @@ class DatasetWriter:
         wanted = Manifest(
             config=json.loads(json.dumps(config)), requested_episodes=requested_episodes,
             val_fraction=float(val_fraction), split_seed=int(split_seed),
-            code_version=code_version(),
+            test_fraction=float(test_fraction), code_version=code_version(),
         )
         if self.root.exists() and not self.root.is_dir():
             raise DataError(f"{self.root} is a file; give a folder for the dataset")
@@ -273,9 +275,12 @@ class DatasetWriter:
             if have["config"].get(k) != want["config"].get(k)
         ]
         if diffs:
+            hint = (" (the split: --val-fraction/--test-fraction of causalnav collect; a dataset "
+                    "written before test splits has test_fraction 0)"
+                    if have["split"] != want["split"] else "")
             raise ConfigError(
                 f"{self.root} holds a dataset made with a different config ({'; '.join(diffs)}); "
-                "rerun with the same settings to resume, or choose a new --out folder"
+                f"rerun with the same settings{hint} to resume, or choose a new --out folder"
             )
         if self.manifest.code_version != wanted.code_version:
             warnings.warn(

@@ -4,7 +4,8 @@ Item ``i`` is ``(images float32 (window, 3, H, W) in [0, 1], labels float32 (win
 label j is the unit direction of ``p(s+j+1) - p(s+j)`` in the heading frame of record ``s+j``
 (see :mod:`causalnav.data.labels`; hovering records carry the previous label). Windows start
 every ``stride`` records (default 1: dense windows; the paper took one window per run). The split
-is by episode and seeded: by default the one stored in the manifest.
+(``train``, ``val``, and ``test`` in datasets that hold one out) is by episode and seeded: by
+default the one stored in the manifest.
 """
 
 from __future__ import annotations
@@ -34,10 +35,12 @@ class WindowDataset(TorchDataset[tuple[torch.Tensor, torch.Tensor]]):
     Args:
         path: dataset folder (written by ``causalnav collect`` or :class:`DatasetWriter`), or a
             :class:`~causalnav.data.reader.Dataset` already opened (then ``verify`` is unused).
-        split: ``"train"`` or ``"val"``.
+        split: ``"train"``, ``"val"`` or ``"test"`` (``DataError`` for ``"test"`` when the
+            dataset holds no test split: see :attr:`Manifest.has_test_split`).
         window: steps per item (records read: ``window + 1``), default 64.
         stride: records between window starts, default 1 (dense).
-        val_fraction, split_seed: override the split stored in the manifest (by episode, seeded).
+        val_fraction, test_fraction, split_seed: override the split stored in the manifest (by
+            episode, seeded; ``None`` keeps the stored value).
         in_memory: load the split's images into RAM once (small datasets; fastest).
         verify: episode checks when opening (see :func:`open_dataset`).
 
@@ -53,6 +56,7 @@ class WindowDataset(TorchDataset[tuple[torch.Tensor, torch.Tensor]]):
         stride: int | None = None,
         *,
         val_fraction: float | None = None,
+        test_fraction: float | None = None,
         split_seed: int | None = None,
         in_memory: bool = False,
         verify: Verify = "quick",
@@ -66,7 +70,13 @@ class WindowDataset(TorchDataset[tuple[torch.Tensor, torch.Tensor]]):
             raise ConfigError(f"stride={stride!r}; use a positive number of records, e.g. 1 or 64")
         self.dataset: Dataset = path if isinstance(path, Dataset) else open_dataset(path, verify=verify)
         self.split, self.window, self.stride = split, window, stride
-        self.slots = self._split_slots(val_fraction, split_seed)
+        self.slots = self._split_slots(val_fraction, test_fraction, split_seed)
+        if split == "test" and not self.slots:
+            raise DataError(
+                f"{self.dataset.root} holds no test split (its manifest has test_fraction "
+                f"{self.dataset.manifest.test_fraction}, or no readable test episode); collect "
+                "with --test-fraction 0.2, or pass test_fraction to re-split"
+            )
         self._labels: dict[int, np.ndarray] = {}
         starts: list[tuple[int, int]] = []
         short, still = [], []
@@ -99,13 +109,15 @@ class WindowDataset(TorchDataset[tuple[torch.Tensor, torch.Tensor]]):
             for slot in self._labels:
                 self._images[slot] = self.dataset.read(slot, IMAGE)
 
-    def _split_slots(self, val_fraction: float | None, split_seed: int | None) -> list[int]:
+    def _split_slots(self, val_fraction: float | None, test_fraction: float | None,
+                     split_seed: int | None) -> list[int]:
         manifest = self.dataset.manifest
-        if val_fraction is None and split_seed is None:
+        if val_fraction is None and test_fraction is None and split_seed is None:
             return [e.slot for e in self.dataset.split(self.split)]
         vf = manifest.val_fraction if val_fraction is None else val_fraction
+        tf = manifest.test_fraction if test_fraction is None else test_fraction
         seed = manifest.split_seed if split_seed is None else split_seed
-        splits = assign_splits(manifest.requested_episodes, vf, seed)
+        splits = assign_splits(manifest.requested_episodes, vf, seed, tf)
         return [e.slot for e in self.dataset.entries if splits[e.slot] == self.split]
 
     @property

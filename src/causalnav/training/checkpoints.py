@@ -21,6 +21,9 @@ def check_resume(meta: dict[str, Any], expected: dict[str, Any], ckpt: Path) -> 
     ``resume_key`` (see :meth:`TrainConfig.resume_key`) of the new run.
     """
     stored_key = {k: v for k, v in meta["train_config"].items() if k in expected["resume_key"]}
+    if "val_stride" in stored_key and stored_key["val_stride"] is None:
+        # runs made before the default became overlapping windows validated at stride = window
+        stored_key["val_stride"] = meta["train_config"].get("window")
     checks = [
         ("model", meta.get("model"), expected["model"]),
         ("image size", meta.get("image_size"), expected["image_size"]),

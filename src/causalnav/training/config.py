@@ -21,6 +21,14 @@ from causalnav.errors import ConfigError, check_fields
 MAX_EPOCHS = 30
 #: Accepted values of ``TrainConfig.device`` (Lightning accelerator names).
 DEVICES = ("auto", "cpu", "gpu", "cuda", "mps")
+#: Accepted values of ``TrainConfig.strategy``: ``"auto"`` (one process per device; DDP when
+#: ``devices > 1``) or ``"ddp"`` (DistributedDataParallel; Lightning re-runs the command once per
+#: extra device, and on CPU the processes talk over the gloo backend).
+STRATEGIES = ("auto", "ddp")
+#: Records between validation (and test) windows when ``val_stride`` is not given: windows of
+#: 64 steps overlap by 56 records, so every record is scored at 8 positions of the window and
+#: the few validation episodes of a small dataset give tens of windows instead of a handful.
+DEFAULT_VAL_STRIDE = 8
 #: Accepted values of ``TrainConfig.precision`` (Lightning precision names).
 PRECISIONS = ("32-true", "32", "64-true", "16-mixed", "bf16-mixed", "bf16-true", "16-true")
 
@@ -47,21 +55,27 @@ class TrainConfig:
         data: path of a dataset folder written by ``causalnav collect``.
         seed: seeds weights, shuffling and dropout; the same seed gives the same curves.
         epochs: number of epochs, 1 to 30 (the paper's maximum).
-        batch_size: windows per batch (paper: 8).
+        batch_size: windows per optimizer step (paper: 8), over all devices together: with
+            ``devices=N`` each process takes ``batch_size / N`` windows of every batch, so the
+            protocol (and the number of steps per epoch) does not change with the device count.
         lr: Adam learning rate (paper: 5e-4).
         betas: Adam betas (paper: (0.9, 0.999)).
         window: steps per training window (paper: 64); episodes need ``window + 1`` records.
         stride: records between the starts of consecutive training windows; ``None`` uses the
             dataset's default (1: every record starts a window).
-        val_stride: the same for validation windows; ``None`` uses ``window`` (each record is
-            validated once).
+        val_stride: the same for validation and test windows; ``None`` uses
+            ``min(window, DEFAULT_VAL_STRIDE)`` (overlapping windows; the value is stored).
         val_fraction: share of episodes held out for validation; ``None`` keeps the split stored
             in the dataset (seeded, by episode).
+        test_fraction: share of episodes held out for the test split (the best checkpoint is
+            scored on it after training); ``None`` keeps the dataset's split (``0`` in datasets
+            written before test splits: no test split).
         in_memory: load the dataset's images into RAM once (small datasets; fastest).
         num_workers: DataLoader worker processes (0 loads in the main process, best on 2 cores).
         out: root folder of runs; the run goes to ``out/<task>-<world>/<model>/seed<k>/``.
         device: ``"auto"``, ``"cpu"``, ``"gpu"``/``"cuda"`` or ``"mps"``.
-        devices: number of devices; more than 1 trains data-parallel (DDP).
+        devices: number of devices (processes on CPU); more than 1 trains data-parallel (DDP).
+        strategy: ``"auto"`` or ``"ddp"`` (see :data:`STRATEGIES`).
         precision: Lightning precision, e.g. ``"32-true"`` or ``"bf16-mixed"``.
         limit_train_batches: at most this many training batches per epoch (smoke runs).
         limit_val_batches: at most this many validation batches per epoch (smoke runs).
@@ -83,11 +97,13 @@ class TrainConfig:
     stride: int | None = None
     val_stride: int | None = None
     val_fraction: float | None = None
+    test_fraction: float | None = None
     in_memory: bool = False
     num_workers: int = 0
     out: str = "runs"
     device: str = "auto"
     devices: int = 1
+    strategy: str = "auto"
     precision: str = "32-true"
     limit_train_batches: int | None = None
     limit_val_batches: int | None = None
@@ -116,6 +132,8 @@ class TrainConfig:
         _check_int("window", self.window, 1)
         _check_optional_int("stride", self.stride, 1)
         _check_optional_int("val_stride", self.val_stride, 1)
+        if self.val_stride is None:
+            object.__setattr__(self, "val_stride", min(self.window, DEFAULT_VAL_STRIDE))
         if self.val_fraction is not None and (
             not isinstance(self.val_fraction, (int, float)) or not 0.0 < self.val_fraction < 1.0
         ):
@@ -123,10 +141,34 @@ class TrainConfig:
                 f"val_fraction={self.val_fraction!r}; use a share strictly between 0 and 1, "
                 "e.g. 0.2, or None to keep the dataset's split"
             )
+        if self.test_fraction is not None and (
+            isinstance(self.test_fraction, bool)
+            or not isinstance(self.test_fraction, (int, float)) or not 0.0 <= self.test_fraction < 1.0
+        ):
+            raise ConfigError(
+                f"test_fraction={self.test_fraction!r}; use a share in [0, 1), e.g. 0.2 (0: no "
+                "test split), or None to keep the dataset's split"
+            )
+        if (self.val_fraction or 0.0) + (self.test_fraction or 0.0) >= 1.0:
+            raise ConfigError(
+                f"val_fraction={self.val_fraction!r} + test_fraction={self.test_fraction!r} "
+                "leave no episode for training; make their sum smaller than 1"
+            )
         _check_int("num_workers", self.num_workers, 0)
         if self.device not in DEVICES:
             raise ConfigError(f"device={self.device!r}; allowed devices: {', '.join(DEVICES)}")
         _check_int("devices", self.devices, 1)
+        if self.strategy not in STRATEGIES:
+            raise ConfigError(
+                f"strategy={self.strategy!r}; allowed strategies: {', '.join(STRATEGIES)} "
+                "(ddp: one process per device, gloo on CPU)"
+            )
+        if self.batch_size % self.devices:
+            raise ConfigError(
+                f"batch_size={self.batch_size} windows cannot be shared equally by "
+                f"devices={self.devices}; use a batch size divisible by the number of devices "
+                f"(e.g. {self.devices * max(1, self.batch_size // self.devices)})"
+            )
         if self.precision not in PRECISIONS:
             raise ConfigError(
                 f"precision={self.precision!r}; allowed precisions: {', '.join(PRECISIONS)}"
@@ -144,6 +186,11 @@ class TrainConfig:
                 f"model_overrides={self.model_overrides!r} must hold JSON values (numbers, "
                 f"strings, lists): {err}"
             ) from err
+
+    @property
+    def distributed(self) -> bool:
+        """Whether the run trains data-parallel (DDP over ``devices`` processes)."""
+        return self.devices > 1 or self.strategy == "ddp"
 
     @property
     def data_path(self) -> Path:
@@ -178,6 +225,6 @@ class TrainConfig:
         may not.
         """
         free = {"epochs", "limit_train_batches", "limit_val_batches", "num_workers", "out",
-                "device", "devices", "threads", "progress_bar", "log_every_n_steps", "data",
-                "in_memory"}
+                "device", "devices", "strategy", "threads", "progress_bar", "log_every_n_steps",
+                "data", "in_memory"}
         return {k: v for k, v in self.to_dict().items() if k not in free}

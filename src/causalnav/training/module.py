@@ -4,9 +4,15 @@ Training follows the paper: negative cosine similarity between the predicted and
 direction, Adam. The module keeps the per-epoch history (epoch -1 is the untrained model) and
 stores it, with the run's metadata, in every checkpoint under the key ``"causalnav"``.
 
-Randomness per epoch is re-derived from ``(seed, epoch)`` at the start of each training epoch
-(dropout) and in the sampler (shuffling), so a run resumed from ``last.ckpt`` after epoch k
-continues exactly like the uninterrupted run.
+Every validation and test batch is also scored for two pilots that ignore their images: the best
+constant direction fitted on the training windows (:mod:`causalnav.training.baselines`) and
+"straight ahead", with the same loss on the same windows, so the model's numbers always stand
+beside theirs. After training, the best checkpoint is scored on the test split
+(:attr:`PolicyModule.test_result`).
+
+Randomness per epoch is re-derived from ``(seed, epoch)`` (and the process rank under DDP) at the
+start of each training epoch (dropout) and in the sampler (shuffling), so a run resumed from
+``last.ckpt`` after epoch k continues exactly like the uninterrupted run.
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ from lightning.pytorch.trainer.states import TrainerFn
 from causalnav.errors import ConfigError
 from causalnav.models import Policy
 from causalnav.models.run import CKPT_KEY
+from causalnav.training.baselines import STRAIGHT_AHEAD, constant_directions
 from causalnav.training.config import TrainConfig
 from causalnav.training.losses import cosine_terms
 
@@ -33,9 +40,11 @@ DROPOUT_STREAM = 1
 SHUFFLE_STREAM = 2
 
 
-def epoch_seed(seed: int, epoch: int, stream: int) -> int:
-    """A 63-bit seed for ``(seed, epoch, stream)``, independent of any global state."""
-    return int(np.random.SeedSequence([seed, epoch, stream]).generate_state(2, np.uint64)[0] >> 1)
+def epoch_seed(seed: int, epoch: int, stream: int, rank: int = 0) -> int:
+    """A 63-bit seed for ``(seed, epoch, stream)`` (and ``rank`` > 0 of a data-parallel run),
+    independent of any global state."""
+    entropy = [seed, epoch, stream] + ([rank] if rank else [])
+    return int(np.random.SeedSequence(entropy).generate_state(2, np.uint64)[0] >> 1)
 
 
 class NonFiniteLossError(ConfigError):
@@ -49,7 +58,8 @@ class PolicyModule(pl.LightningModule):
         config: the run's settings (loss, optimizer, seed).
         policy: the network, ``images (B, T, 3, H, W) -> directions (B, T, 3)``.
         meta: JSON-able run metadata (model name and config, image size, dataset info, code
-            version, run folder) stored in each checkpoint beside the history.
+            version, run folder; ``meta["constant"]["direction"]``, the best constant direction
+            fitted on the training windows) stored in each checkpoint beside the history.
     """
 
     def __init__(self, config: TrainConfig, policy: Policy, meta: dict[str, Any]) -> None:
@@ -59,6 +69,14 @@ class PolicyModule(pl.LightningModule):
         self.meta = dict(meta)
         #: One dict per finished epoch: epoch, train_loss, val_loss, windows, seconds, ...
         self.history: list[dict[str, Any]] = []
+        #: After :meth:`~lightning.pytorch.Trainer.test`: test_loss, test_windows and the
+        #: constants' losses on the same windows; None before (or without a test split).
+        self.test_result: dict[str, Any] | None = None
+        constant = self.meta.get("constant", {}).get("direction", STRAIGHT_AHEAD)
+        self._constants = {
+            "constant": torch.tensor(constant, dtype=torch.float32),
+            "straight": torch.tensor(STRAIGHT_AHEAD, dtype=torch.float32),
+        }
         self._reset_train_totals()
         self._reset_val_totals()
         self._epoch_start = time.perf_counter()
@@ -94,10 +112,27 @@ class PolicyModule(pl.LightningModule):
             self._first_batch_end, self._first_batch_windows = time.perf_counter(), self._train_windows
 
     def validation_step(self, batch: tuple[torch.Tensor, torch.Tensor], batch_idx: int) -> None:
+        self._score(batch)
+
+    def test_step(self, batch: tuple[torch.Tensor, torch.Tensor], batch_idx: int) -> None:
+        self._score(batch)
+
+    def _score(self, batch: tuple[torch.Tensor, torch.Tensor]) -> None:
+        """Add the model's and the constants' loss terms of one evaluation batch."""
         total, count = self._terms(batch)
         self._val_sum += float(total)
         self._val_count += float(count)
         self._val_windows += batch[0].shape[0]
+        labels = batch[1].float()
+        for name, direction in self._constants.items():
+            c_total, _ = cosine_terms(constant_directions(labels, direction), labels)
+            self._const_sums[name] += float(c_total)
+
+    def on_fit_start(self) -> None:
+        # how the processes talk (gloo on CPU, nccl on CUDA), recorded in the summary
+        dist = torch.distributed
+        initialized = dist.is_available() and dist.is_initialized()
+        self.meta["backend"] = str(dist.get_backend()) if initialized else None
 
     def optimizer_step(self, *args: Any, **kwargs: Any) -> None:
         super().optimizer_step(*args, **kwargs)
@@ -128,10 +163,13 @@ class PolicyModule(pl.LightningModule):
 
     def _reset_val_totals(self) -> None:
         self._val_sum, self._val_count, self._val_windows = 0.0, 0.0, 0
+        self._const_sums = dict.fromkeys(self._constants, 0.0)
 
     def on_train_epoch_start(self) -> None:
-        # Dropout's stream depends only on (seed, epoch): an interrupted run resumes identically.
-        torch.manual_seed(epoch_seed(self.config.seed, self.current_epoch, DROPOUT_STREAM))
+        # Dropout's stream depends only on (seed, epoch) and, under DDP, the rank (so the
+        # processes draw different masks): an interrupted run resumes identically.
+        rank = self.trainer.global_rank if self.trainer.world_size > 1 else 0
+        torch.manual_seed(epoch_seed(self.config.seed, self.current_epoch, DROPOUT_STREAM, rank))
         self._reset_train_totals()
         self._epoch_start = time.perf_counter()
 
@@ -152,17 +190,37 @@ class PolicyModule(pl.LightningModule):
         totals = torch.tensor(values, dtype=dtype, device=self.device)
         return [float(v) for v in self.trainer.strategy.reduce(totals, reduce_op="sum")]
 
+    def _evaluation(self, prefix: str) -> dict[str, Any]:
+        """The reduced sums of an evaluation pass: ``{prefix}_loss``, ``{prefix}_windows``,
+        ``{prefix}_labels`` and ``constant_{prefix}_loss``, ``straight_{prefix}_loss``."""
+        names = list(self._const_sums)
+        loss_sum, count, windows, *const = self._reduced(
+            self._val_sum, self._val_count, self._val_windows,
+            *(self._const_sums[n] for n in names))
+        result: dict[str, Any] = {f"{prefix}_loss": loss_sum / max(count, 1.0),
+                                  f"{prefix}_windows": int(windows), f"{prefix}_labels": int(count)}
+        for name, value in zip(names, const, strict=True):
+            result[f"{name}_{prefix}_loss"] = value / max(count, 1.0)
+        return result
+
+    def on_test_epoch_start(self) -> None:
+        self._reset_val_totals()
+
+    def on_test_epoch_end(self) -> None:
+        self.test_result = self._evaluation("test")
+        self.log("test_loss", self.test_result["test_loss"])
+
     def on_validation_epoch_end(self) -> None:
         if self.trainer.sanity_checking:
             return
-        val_sum, val_count, val_windows = self._reduced(
-            self._val_sum, self._val_count, self._val_windows)
-        val_loss = val_sum / max(val_count, 1.0)
+        evaluation = self._evaluation("val")
+        val_loss, val_windows = evaluation["val_loss"], evaluation["val_windows"]
+        constants = {k: v for k, v in evaluation.items() if k.endswith("_val_loss")}
         self.log("val_loss", val_loss, prog_bar=True)
         if not self._fitting:  # trainer.validate() before fit: the untrained model
             self._record({"epoch": UNTRAINED_EPOCH, "train_loss": math.nan, "val_loss": val_loss,
                           "train_windows": 0, "val_windows": int(val_windows),
-                          "train_seconds": 0.0, "windows_per_s": math.nan})
+                          "train_seconds": 0.0, "windows_per_s": math.nan, **constants})
             return
         train_sum, train_count, train_windows = self._reduced(
             self._train_sum, self._train_count, self._train_windows)
@@ -172,7 +230,7 @@ class PolicyModule(pl.LightningModule):
             "epoch": int(self.current_epoch), "train_loss": train_loss, "val_loss": val_loss,
             "train_windows": int(train_windows), "val_windows": int(val_windows),
             "train_seconds": self._train_seconds,
-            "windows_per_s": self._windows_per_s * self.trainer.world_size,
+            "windows_per_s": self._windows_per_s * self.trainer.world_size, **constants,
         })
 
     @property
@@ -190,5 +248,7 @@ class PolicyModule(pl.LightningModule):
                                 "history": [dict(h) for h in self.history]}
 
     def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        if self._trainer is not None and self._trainer.state.fn == TrainerFn.TESTING:
+            return  # scoring the best checkpoint keeps the history of the whole run
         stored = checkpoint.get(CKPT_KEY, {})
         self.history = [dict(h) for h in stored.get("history", [])]

@@ -1,89 +1,64 @@
-"""Validation tables like the paper's Tables 1-3: best validation loss per model x task x world.
+"""Validation tables like the paper's Tables 1-3, with the baselines that make them mean something.
 
-Reads every ``summary.json`` under a runs folder (written by :func:`causalnav.training.train`),
-groups them by (task, world, model), and gives mean +- std over seeds next to the paper's
-numbers. One table per task; rows are models, columns are worlds.
+Reads every ``summary.json`` under a runs folder (written by :func:`causalnav.training.train`) and
+groups them by (task, world, model). Two views:
+
+- the paper's layout: one table per task, models x worlds, our best validation loss (mean +- std
+  over seeds) beside the paper's, and a row for the best constant direction;
+- one table per task x world: for each model the best validation loss and the best checkpoint's
+  loss on the held-out test split, the untrained model's loss, the difference to the best
+  constant direction fitted on the training split (scored with the same loss on the same
+  windows), and a verdict "beats constant?" computed from those numbers and their spread over
+  seeds; then the constants' own rows and the number of windows and episodes behind each number.
+
+A model whose loss ties or trails a constant direction has not shown that it uses its images.
 """
 
 from __future__ import annotations
 
 import csv
-import json
-import math
 import statistics
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from causalnav.errors import DataError
+from causalnav.training.paper_numbers import (
+    MODEL_ORDER,
+    MODEL_TITLES,
+    PAPER_MODELS,
+    PAPER_VALIDATION,
+    PAPER_WORLDS,
+    TASK_ORDER,
+    TASK_TITLES,
+    WORLD_TITLES,
+)
+from causalnav.training.validation_cells import Cell, _std, read_cells, read_summaries, verdict
 
-SUMMARY_FILE = "summary.json"
+__all__ = ["PAPER_VALIDATION", "Cell", "ValidationTable", "build_validation_table",
+           "read_summaries", "verdict"]
 
-#: Paper Tables 1-3 (cosine loss, n=5): task -> world -> model -> (mean, std).
-PAPER_VALIDATION: dict[str, dict[str, dict[str, tuple[float, float]]]] = {
-    "static": {
-        "forest": {"lstm": (-0.823, 0.006), "odernn": (-0.815, 0.043),
-                   "ctgru": (-0.855, 0.001), "ncp": (-0.859, 0.035)},
-        "neighborhood": {"lstm": (-0.838, 0.019), "odernn": (-0.855, 0.019),
-                         "ctgru": (-0.877, 0.002), "ncp": (-0.855, 0.008)},
-    },
-    "chase": {
-        "forest": {"lstm": (-0.943, 0.028), "odernn": (-0.967, 0.009),
-                   "ctgru": (-0.958, 0.017), "ncp": (-0.936, 0.022)},
-        "neighborhood": {"lstm": (-0.947, 0.008), "odernn": (-0.953, 0.011),
-                         "ctgru": (-0.979, 0.003), "ncp": (-0.975, 0.012)},
-    },
-    "hiking": {
-        "forest": {"lstm": (-0.273, 0.388), "odernn": (-0.896, 0.026),
-                   "ctgru": (-0.359, 0.073), "ncp": (-0.676, 0.192)},
-        "neighborhood": {"lstm": (-0.781, 0.030), "odernn": (-0.710, 0.003),
-                         "ctgru": (-0.725, 0.086), "ncp": (-0.711, 0.013)},
-    },
-}
-PAPER_MODELS = ("lstm", "odernn", "ctgru", "ncp")
-PAPER_WORLDS = ("forest", "neighborhood")
-TASK_ORDER = ("static", "occlusion", "chase", "hiking")
-MODEL_ORDER = ("cnn", "lstm", "odernn", "ctgru", "ncp", "cfc", "wired-cfc")
-
-MODEL_TITLES = {"cnn": "CNN", "lstm": "LSTM", "odernn": "ODE-RNN", "ctgru": "CT-GRU",
-                "ncp": "NCP", "cfc": "CfC", "wired-cfc": "Wired CfC"}
-WORLD_TITLES = {"forest": "RedWood Forest", "neighborhood": "Neighborhood"}
-TASK_TITLES = {
-    "static": "Table 1 - short-term navigation (static target)",
-    "occlusion": "Static target with occlusion",
-    "chase": "Table 2 - chasing objects",
-    "hiking": "Table 3 - hiking",
-}
+CONSTANT_TITLE = "Best constant (fitted on train)"
+STRAIGHT_TITLE = "Straight ahead (1, 0, 0)"
 
 CSV_COLUMNS = ("task", "world", "model", "n_seeds", "seeds", "mean", "std",
-               "paper_mean", "paper_std", "unfinished", "datasets")
-
-
-@dataclass(frozen=True)
-class Cell:
-    """Our result for one (task, world, model): best validation losses over seeds."""
-
-    task: str
-    world: str
-    model: str
-    seeds: tuple[int, ...]
-    losses: tuple[float, ...]
-    unfinished: int = 0
-    datasets: tuple[str, ...] = ()
-
-    @property
-    def mean(self) -> float:
-        return statistics.fmean(self.losses)
-
-    @property
-    def std(self) -> float:
-        """Sample standard deviation over seeds (0 for one seed)."""
-        return statistics.stdev(self.losses) if len(self.losses) > 1 else 0.0
-
-    @property
-    def paper(self) -> tuple[float, float] | None:
-        return PAPER_VALIDATION.get(self.task, {}).get(self.world, {}).get(self.model)
+               "paper_mean", "paper_std", "unfinished", "datasets",
+               "test_mean", "test_std", "n_test", "untrained_mean",
+               "constant_val", "constant_test", "straight_val", "straight_test",
+               "delta_val_mean", "delta_val_std", "delta_test_mean", "delta_test_std",
+               "beats_constant", "verdict_split",
+               "val_windows", "val_episodes", "val_stride", "test_windows", "test_episodes")
+#: Columns of the task x world tables (explained in the Markdown and under the console tables).
+DETAIL_HEADER = ["Model", "seeds", "val", "test", "Δ val", "Δ test", "beats constant?",
+                 "untrained val", "paper val"]
+LEGEND = ("val: the best epoch's loss on the validation episodes (which chose the epoch); test: "
+          "that checkpoint's loss on held-out episodes used neither for training nor for choosing "
+          "the epoch. Δ: the model's loss minus the loss of the best constant direction (the "
+          "normalised sum of the training labels, the constant that maximises the mean cosine on "
+          "the training windows) on the same windows, per seed, mean ± std; negative is better "
+          "than the constant. beats constant?: yes when mean + std < 0, no (worse) when mean - "
+          "std > 0, no (tie) otherwise, taken on the split in brackets (test when every seed has "
+          "one). A model that does not beat a constant has not shown that it uses its images.")
 
 
 @dataclass
@@ -107,8 +82,35 @@ class ValidationTable:
             found |= set(PAPER_MODELS)
         return _ordered(found, MODEL_ORDER)
 
+    def trained(self, task: str, world: str) -> list[Cell]:
+        """The cells with runs of one task x world, in model order."""
+        return [self.cells[(task, world, m)] for m in self.models(task)
+                if (task, world, m) in self.cells]
+
+    def groups(self) -> list[tuple[str, str]]:
+        """The (task, world) pairs that have runs."""
+        return [(t, w) for t in self.tasks() for w in self.worlds(t) if self.trained(t, w)]
+
+    def constant(self, task: str, world: str, split: str,
+                 which: str = "constant") -> tuple[float, float, int] | None:
+        """``(mean, std, n datasets)`` of a constant's loss (``which``: ``"constant"`` or
+        ``"straight"``) on ``split`` over the distinct datasets of a task x world's runs; None
+        when no run recorded it."""
+        values: dict[tuple[str, str], float] = {}  # (dataset id, value): one per dataset/split
+        for cell in self.trained(task, world):
+            numbers = getattr(cell, f"{which}_{split}")
+            ids = cell.run_datasets or ("",) * len(numbers)
+            for dataset, value in zip(ids, numbers, strict=False):
+                if value is not None:
+                    values.setdefault((dataset, f"{value:.9f}"), value)
+        if not values:
+            return None
+        found = list(values.values())
+        return statistics.fmean(found), _std(found), len(found)
+
     def grid(self, task: str) -> tuple[list[str], list[list[str]]]:
-        """Header and rows of one task's table: model, then (ours, paper) per world."""
+        """Header and rows of one task's table in the paper's layout: model, then (ours, paper)
+        per world; a last row for the best constant when the runs recorded it."""
         header = ["Model"]
         for world in self.worlds(task):
             title = WORLD_TITLES.get(world, world)
@@ -122,20 +124,77 @@ class ValidationTable:
                 paper = PAPER_VALIDATION.get(task, {}).get(world, {}).get(model)
                 row.append("-" if paper is None else f"{paper[0]:.3f} ± {paper[1]:.3f}")
             rows.append(row)
+        constants = [self.constant(task, w, "val") for w in self.worlds(task)]
+        if any(c is not None for c in constants):
+            row = [CONSTANT_TITLE]
+            for c in constants:
+                row += [_format_spread(c), "-"]
+            rows.append(row)
         return header, rows
 
+    def detail(self, task: str, world: str) -> tuple[list[str], list[list[str]]]:
+        """Header and rows of one task x world: each model (val, test, Δ to the best constant,
+        verdict, untrained, paper), then the two constants."""
+        rows = []
+        for cell in self.trained(task, world):
+            paper = cell.paper
+            split = cell.verdict_split
+            rows.append([
+                MODEL_TITLES.get(cell.model, cell.model), str(len(cell.losses)),
+                _format_values(cell.losses),
+                _format_values(cell.tests, len(cell.losses)) if cell.tests else "no test split",
+                _format_values(cell.deltas("val"), signed=True),
+                _format_values(cell.deltas("test"), signed=True),
+                f"{cell.beats_constant} [{split}]" if cell.deltas(split) else "-",
+                _format_values([u for u in cell.untrained if u is not None]),
+                "-" if paper is None else f"{paper[0]:.3f} ± {paper[1]:.3f}",
+            ])
+        for title, which in ((CONSTANT_TITLE, "constant"), (STRAIGHT_TITLE, "straight")):
+            val, test = self.constant(task, world, "val", which), self.constant(task, world, "test", which)
+            if val is None and test is None:
+                continue
+            rows.append([title, "-", _format_spread(val), _format_spread(test),
+                         "0" if which == "constant" else "-", "0" if which == "constant" else "-",
+                         "-", "-", "-"])
+        return list(DETAIL_HEADER), rows
+
+    def sizes(self, task: str, world: str) -> str:
+        """What the numbers of a task x world were measured on, in words."""
+        cells = self.trained(task, world)
+
+        def seen(attr: str, noun: str = "") -> str:
+            values = sorted({v for c in cells for v in getattr(c, attr) if v is not None})
+            text = "/".join(str(v) for v in values) if values else "?"
+            return text + (f" {noun}" + ("" if values == [1] else "s") if noun else "")
+
+        text = (f"val: {seen('val_windows', 'window')} (stride {seen('val_stride')}) from "
+                f"{seen('val_episodes', 'episode')}")
+        if any(c.tests for c in cells):
+            text += (f"; test: {seen('test_windows', 'window')} from "
+                     f"{seen('test_episodes', 'held-out episode')}")
+        if not all(c.all_tested for c in cells):
+            text += ("; some runs have no test number (a dataset without a test split, written "
+                     "before them: re-collect, or train with --test-fraction 0.2; or a run that "
+                     "has not ended)")
+        return text
+
     def markdown(self) -> str:
-        """The tables as Markdown, one section per task."""
+        """The tables as Markdown: the paper's layout per task, then one table per task x world."""
         lines = ["# Validation loss (cosine similarity, smaller is better)", "",
                  "Best validation loss per run, mean ± std over seeds (n = seeds); the paper's "
                  "Tables 1-3 beside ours (n=5).", ""]
         for task in self.tasks():
             header, rows = self.grid(task)
             lines += [f"## {TASK_TITLES.get(task, task)}", ""]
-            lines.append("| " + " | ".join(header) + " |")
-            lines.append("|" + "|".join(["---"] + [":---:"] * (len(header) - 1)) + "|")
-            lines += ["| " + " | ".join(row) + " |" for row in rows]
+            lines += _markdown_table(header, rows)
             lines.append("")
+        lines += ["# Against the best constant direction, with a held-out test split", "",
+                  LEGEND, ""]
+        for task, world in self.groups():
+            header, rows = self.detail(task, world)
+            lines += [f"## {TASK_TITLES.get(task, task)}: {WORLD_TITLES.get(world, world)}", ""]
+            lines += _markdown_table(header, rows)
+            lines += ["", self.sizes(task, world) + ".", ""]
         unfinished = sum(c.unfinished for c in self.cells.values())
         if unfinished:
             lines.append(f"{unfinished} run(s) had not finished all their epochs.")
@@ -143,17 +202,25 @@ class ValidationTable:
         return "\n".join(lines)
 
     def csv_rows(self) -> list[dict[str, Any]]:
-        """One row per (task, world, model) with runs, columns :data:`CSV_COLUMNS`."""
+        """One row per (task, world, model) with runs, columns :data:`CSV_COLUMNS` (empty where
+        a number is missing); the constants' losses are columns of every row."""
         rows = []
         for task in self.tasks():
             for world in self.worlds(task):
-                for model in self.models(task):
-                    cell = self.cells.get((task, world, model))
-                    if cell is None:
-                        continue
+                for cell in self.trained(task, world):
                     paper = cell.paper
+                    tests, dv, dt = cell.tests, cell.deltas("val"), cell.deltas("test")
+                    untrained = [u for u in cell.untrained if u is not None]
+
+                    def mean_of(split: str, which: str, t: str = task, w: str = world) -> str:
+                        found = self.constant(t, w, split, which)
+                        return "" if found is None else f"{found[0]:.6f}"
+
+                    def joined(values: Iterable[int | None]) -> str:
+                        return " ".join(sorted({str(v) for v in values if v is not None}))
+
                     rows.append({
-                        "task": task, "world": world, "model": model,
+                        "task": task, "world": world, "model": cell.model,
                         "n_seeds": len(cell.losses),
                         "seeds": " ".join(str(s) for s in cell.seeds),
                         "mean": f"{cell.mean:.6f}", "std": f"{cell.std:.6f}",
@@ -161,6 +228,25 @@ class ValidationTable:
                         "paper_std": "" if paper is None else paper[1],
                         "unfinished": cell.unfinished,
                         "datasets": " ".join(cell.datasets),
+                        "test_mean": f"{statistics.fmean(tests):.6f}" if tests else "",
+                        "test_std": f"{_std(tests):.6f}" if tests else "",
+                        "n_test": len(tests),
+                        "untrained_mean": f"{statistics.fmean(untrained):.6f}" if untrained else "",
+                        "constant_val": mean_of("val", "constant"),
+                        "constant_test": mean_of("test", "constant"),
+                        "straight_val": mean_of("val", "straight"),
+                        "straight_test": mean_of("test", "straight"),
+                        "delta_val_mean": f"{statistics.fmean(dv):.6f}" if dv else "",
+                        "delta_val_std": f"{_std(dv):.6f}" if dv else "",
+                        "delta_test_mean": f"{statistics.fmean(dt):.6f}" if dt else "",
+                        "delta_test_std": f"{_std(dt):.6f}" if dt else "",
+                        "beats_constant": cell.beats_constant,
+                        "verdict_split": cell.verdict_split if cell.deltas(cell.verdict_split) else "",
+                        "val_windows": joined(cell.val_windows),
+                        "val_episodes": joined(cell.val_episodes),
+                        "val_stride": joined(cell.val_stride),
+                        "test_windows": joined(cell.test_windows),
+                        "test_episodes": joined(cell.test_episodes),
                     })
         return rows
 
@@ -177,7 +263,9 @@ class ValidationTable:
         return md_path, csv_path
 
     def rich_tables(self) -> list[Any]:
-        """``rich.table.Table`` objects, one per task, for printing."""
+        """``rich.table.Table`` objects for printing: the paper's layout per task, then one per
+        task x world (verdicts coloured, sizes as the caption)."""
+        from rich.markup import escape
         from rich.table import Table
 
         tables = []
@@ -189,7 +277,28 @@ class ValidationTable:
             for row in rows:
                 table.add_row(*row)
             tables.append(table)
+        for task, world in self.groups():
+            header, rows = self.detail(task, world)
+            table = Table(title=f"{task} / {WORLD_TITLES.get(world, world)}: against the best "
+                                "constant direction", caption=self.sizes(task, world))
+            for i, name in enumerate(header):
+                table.add_column(name, justify="left" if i == 0 else "center")
+            verdict_col = header.index("beats constant?")
+            for row in rows:
+                styled = [escape(x) for x in row]  # "[test]" is text, not markup
+                if row[verdict_col].startswith("yes"):
+                    styled[verdict_col] = f"[green]{styled[verdict_col]}[/green]"
+                elif row[verdict_col].startswith("no"):
+                    styled[verdict_col] = f"[bold red]{styled[verdict_col]}[/bold red]"
+                table.add_row(*styled, style="dim" if row[1] == "-" else None)
+            tables.append(table)
         return tables
+
+
+def _markdown_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
+    lines = ["| " + " | ".join(header) + " |",
+             "|" + "|".join(["---"] + [":---:"] * (len(header) - 1)) + "|"]
+    return lines + ["| " + " | ".join(row) + " |" for row in rows]
 
 
 def _format_ours(cell: Cell | None) -> str:
@@ -200,56 +309,35 @@ def _format_ours(cell: Cell | None) -> str:
     return f"{cell.mean:.3f} ± {cell.std:.3f} (n={len(cell.losses)})"
 
 
+def _format_values(values: Sequence[float], of: int | None = None, signed: bool = False) -> str:
+    """``mean ± std`` of per-seed values (``-`` when none; ``(n of N)`` when only some seeds
+    have one)."""
+    if not values:
+        return "-"
+    fmt = "+.3f" if signed else ".3f"
+    text = f"{statistics.fmean(values):{fmt}}"
+    if len(values) > 1:
+        text += f" ± {_std(values):.3f}"
+    if of is not None and len(values) != of:
+        text += f" ({len(values)} of {of})"
+    return text
+
+
+def _format_spread(found: tuple[float, float, int] | None) -> str:
+    if found is None:
+        return "-"
+    mean, std, n = found
+    return f"{mean:.3f}" if n == 1 else f"{mean:.3f} ± {std:.3f} ({n} datasets)"
+
+
 def _ordered(items: Iterable[str], order: Sequence[str]) -> list[str]:
     items = set(items)
     known = [x for x in order if x in items]
     return known + sorted(items - set(order))
 
 
-def read_summaries(runs_dir: str | Path) -> list[dict[str, Any]]:
-    """Every run summary under ``runs_dir`` (searched recursively), each with its ``run_dir``."""
-    root = Path(runs_dir)
-    if not root.is_dir():
-        raise DataError(f"runs folder {str(root)!r} does not exist; give the --out of causalnav train")
-    summaries = []
-    for path in sorted(root.rglob(SUMMARY_FILE)):
-        try:
-            summary = json.loads(path.read_text())
-        except (OSError, json.JSONDecodeError) as err:
-            raise DataError(f"run summary {str(path)!r} cannot be read ({err}); delete it or "
-                            "rerun that training") from err
-        missing = [k for k in ("task", "world", "model", "seed", "best_val_loss") if k not in summary]
-        if missing:
-            raise DataError(f"run summary {str(path)!r} lacks {missing}; it was not written by "
-                            "causalnav train")
-        summary["run_dir"] = str(path.parent)
-        summaries.append(summary)
-    return summaries
-
-
 def build_validation_table(runs_dir: str | Path) -> ValidationTable:
-    """Collect the runs under ``runs_dir`` into a :class:`ValidationTable`.
-
-    Runs whose best validation loss is missing or not finite (no epoch finished) are skipped.
-    Raises ``DataError`` when the folder holds no usable run.
-    """
-    groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
-    for s in read_summaries(runs_dir):
-        loss = s["best_val_loss"]
-        if loss is None or not math.isfinite(float(loss)):
-            continue
-        groups.setdefault((str(s["task"]), str(s["world"]), str(s["model"])), []).append(s)
-    if not groups:
-        raise DataError(f"no finished training run under {str(runs_dir)!r} (no summary.json with a "
-                        "best validation loss); run causalnav train --out there first")
-    table = ValidationTable()
-    for key, runs in groups.items():
-        runs.sort(key=lambda s: int(s["seed"]))
-        table.cells[key] = Cell(
-            task=key[0], world=key[1], model=key[2],
-            seeds=tuple(int(s["seed"]) for s in runs),
-            losses=tuple(float(s["best_val_loss"]) for s in runs),
-            unfinished=sum(1 for s in runs if not s.get("finished", True)),
-            datasets=tuple(sorted({str(s.get("dataset_id", "")) for s in runs} - {""})),
-        )
-    return table
+    """Collect the runs under ``runs_dir`` into a :class:`ValidationTable` (see
+    :func:`~causalnav.training.validation_cells.read_cells`); ``DataError`` when the folder holds
+    no usable run."""
+    return ValidationTable(read_cells(runs_dir))
