@@ -141,6 +141,9 @@ class CollectConfig:
         validate_split_settings(self.val_fraction, self.test_fraction)
         object.__setattr__(self, "out", Path(self.out))
         object.__setattr__(self, "env_id", _env_id(self.world))
+        from causalnav.sim.registry import check_workers_for
+
+        check_workers_for(self.env_id, self.workers)
         object.__setattr__(self, "weather", _resolve_weather(self.weather))
         if self.pilot == LEGACY_DEFAULT_PILOT:
             object.__setattr__(self, "pilot", DEFAULT_PILOT)

@@ -12,7 +12,8 @@ world x cell::
         flights/          the same flights as a dataset folder (``causalnav explain`` reads it)
 
 Seeds: trial ``k``, attempt ``j`` flies episode seed ``2**32 + s`` in world ``2**31 + w`` with
-``(s, w)`` drawn from ``SeedSequence([seed, k, j, EVAL_STREAM])``. Collection seeds are uint32 and
+``(s, w)`` drawn from ``SeedSequence([seed, k, j, EVAL_STREAM])`` (a backend without procedural
+worlds, AirSim, has one map: there the seed only places the start). Collection seeds are uint32 and
 collection worlds derive 31-bit seeds, so evaluation starts and worlds are disjoint from every
 collection's by construction; the same ``seed`` gives the same worlds and starts to every
 pilot. An attempt whose task placement fails (no valid target in that world and start) does
@@ -132,6 +133,9 @@ class EvalConfig:
 
             conv_output_shape(self.image_size)
         object.__setattr__(self, "env_id", _env_id(self.world))
+        from causalnav.sim.registry import check_workers_for
+
+        check_workers_for(self.env_id, self.workers)
         for cell in resolve_cells(self.cells):  # unknown cells fail here
             check_intervention(self.intervention, cell.task)
         if not self.intervention_s >= 0:
@@ -327,8 +331,12 @@ def fly_trial(job: TrialJob) -> dict[str, Any]:
             change = (make_intervention(job.intervention, episode_seed, at_s=job.intervention_s)
                       if job.intervention else None)
             observers = [o for o in (change, recorder) if o is not None]
-            outcome = rollout(env, pilot, seed=episode_seed, options={"world_seed": world_seed},
+            # a backend without procedural worlds (AirSim) has one map: the seed places the start
+            procedural = getattr(env.unwrapped, "procedural_world", True)
+            outcome = rollout(env, pilot, seed=episode_seed,
+                              options={"world_seed": world_seed} if procedural else None,
                               observers=observers)
+            world_seed = world_seed if procedural else None
             if outcome.steps == 0 and env.unwrapped.task.failure is not None:
                 continue  # no valid scenario here: the next attempt, for every pilot alike
             record = {"folder": job.folder, "trial": job.trial, "attempts": attempt + 1, "episode_seed": episode_seed,

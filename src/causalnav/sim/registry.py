@@ -24,6 +24,17 @@ ENV_WORLDS: dict[str, str] = {
     "causalnav/AirSim-v0": "airsim",
 }
 ENV_IDS: tuple[str, ...] = tuple(ENV_WORLDS)
+#: Envs backed by one external simulator: one episode at a time (one worker).
+SINGLE_INSTANCE_ENVS = frozenset({"causalnav/AirSim-v0"})
+
+
+def check_workers_for(env_id: str, workers: int) -> None:
+    """``ConfigError`` when several workers would drive one external simulator at once."""
+    if env_id in SINGLE_INSTANCE_ENVS and workers > 1:
+        from causalnav.errors import ConfigError
+
+        raise ConfigError(f"{env_id} drives one running simulator: fly one episode at a time "
+                          f"(--workers 1), not {workers} workers that would share the vehicle")
 
 
 def make_env(world: str, weather: Any = "Clear-v0", intensity: float = 1.0, **kwargs: Any) -> gym.Env:

@@ -71,3 +71,32 @@ def test_collect_two_episodes_through_airsim(aligned: Any, tmp_path: Any, monkey
         assert ep["qpos"].shape[1] == 7 and ep["qvel"].shape[1] == 6 and not ep["collision"].any()
         assert ep["image"].std() > 5
     assert len(WindowDataset(out, "train", window=16, stride=8)) > 0  # training reads it as any dataset
+
+
+def test_evaluate_two_trials_through_airsim(aligned: Any, tmp_path: Any, monkeypatch: pytest.MonkeyPatch) -> None:
+    """`causalnav evaluate --world airsim`: one map, seeded starts, ground-truth metrics missing."""
+    from causalnav.evaluation import EvalConfig, evaluate, read_records
+
+    monkeypatch.setenv(ADDRESS_ENV, aligned.address)
+    out = evaluate(EvalConfig(pilots=("expert", "straight"), world="airsim", trials=2, out=tmp_path,
+                              progress=False))
+    for pilot in ("expert", "straight"):
+        records = read_records(out / pilot / "paper" / "airsim" / "static-clear")
+        assert sorted(records) == [0, 1]
+        for r in records.values():
+            assert r["world_seed"] is None and r["min_clearance"] is None  # no world, no ground truth
+            assert r["steps"] > 0 and r["path_length"] > 0
+    expert = read_records(out / "expert" / "paper" / "airsim" / "static-clear")
+    straight = read_records(out / "straight" / "paper" / "airsim" / "static-clear")
+    assert [r["episode_seed"] for r in expert.values()] == [r["episode_seed"] for r in straight.values()]
+    assert sum(r["success"] for r in expert.values()) >= 1
+
+
+def test_one_simulator_is_flown_by_one_worker() -> None:
+    from causalnav.errors import ConfigError
+    from causalnav.evaluation import EvalConfig
+
+    with pytest.raises(ConfigError, match="one running simulator"):
+        CollectConfig(task="static", world="airsim", workers=2)
+    with pytest.raises(ConfigError, match="--workers 1"):
+        EvalConfig(pilots=("expert",), world="airsim", workers=2)
