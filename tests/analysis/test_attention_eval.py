@@ -77,10 +77,12 @@ def test_attention_table_scores_visible_frames_only(ncp_run: Path, lstm_run: Pat
     assert [(r.model, r.weather) for r in rows] == [
         ("ncp/seed0", "Clear-v0"), ("ncp/seed0", "Fog-v0"),
         ("lstm/seed0", "Clear-v0"), ("lstm/seed0", "Fog-v0"),
-        (UNIFORM_LABEL, "any"), (MASK_LABEL, "any")]  # fmt: skip
-    uniform, best = rows[-2], rows[-1]
+        (UNIFORM_LABEL, "any"), (MASK_LABEL, "any"),
+        ("ncp untrained", "Clear-v0"), ("lstm untrained", "Clear-v0")]  # fmt: skip
+    uniform, best = rows[-4], rows[-3]
     assert (uniform.mean, uniform.ci_lo, uniform.ci_hi) == (1.0, 1.0, 1.0)
-    assert all(r.mean <= best.mean and r.ci_lo <= r.mean <= r.ci_hi for r in rows[:-2])
+    assert all(r.mean <= best.mean and r.ci_lo <= r.mean <= r.ci_hi for r in (*rows[:-4], *rows[-2:]))
+    assert all(r.reference for r in rows[-4:]) and rows[-2].frames == rows[0].frames
     # the scored frames are exactly the sampled ones whose target covers MIN_PIXELS or more
     visible = {(slot, int(i)) for slot, f in sample.items()
                for i, m in zip(f.records, f.target_mask, strict=True) if m.sum() >= MIN_PIXELS}
@@ -92,7 +94,7 @@ def test_attention_table_scores_visible_frames_only(ncp_run: Path, lstm_run: Pat
     assert (scores.mask >= np.nanmax(scores.scores, axis=(0, 1)) - 1e-9).all()
     # the files
     with result.files["csv"].open() as f:
-        assert len(list(csv.DictReader(f))) == 6
+        assert len(list(csv.DictReader(f))) == 8  # 4 run x weather rows, 2 references, 2 untrained twins
     assert "| *uniform map (reference)* | any | 1.00 | [1.00, 1.00]" in result.files["markdown"].read_text()
     assert result.files["histogram"].stat().st_size > 0
     with np.load(result.files["scores"]) as saved:

@@ -13,12 +13,13 @@ import torch
 from causalnav.errors import ConfigError, DataError
 from causalnav.evaluation import EvalConfig, evaluate, make_pilot, read_records, trial_seeds
 from causalnav.evaluation.evaluate import EVAL_SEED_OFFSET, EVAL_WORLD_OFFSET
-from causalnav.evaluation.pilots import ProtocolMismatchWarning, TaskMismatchWarning
+from causalnav.evaluation.pilots import PROTOCOL_FREE, ProtocolMismatchWarning, TaskMismatchWarning
 from causalnav.evaluation.table import build_closed_loop_table
 
 
 def cell(out: Path, pilot: str, protocol: str = "paper", name: str = "static-clear") -> Path:
-    return out / pilot / protocol / "forest" / name
+    """Where a pilot's records of a cell are (the expert and straight fly protocol-free)."""
+    return out / pilot / ("any" if pilot in PROTOCOL_FREE else protocol) / "forest" / name
 
 
 def test_trial_seeds_are_disjoint_from_collection_seeds() -> None:
@@ -191,3 +192,21 @@ def test_cli_evaluate_and_table(tmp_path: Path) -> None:
     bad = runner.invoke(app, ["evaluate", "--pilot", "pilotless", "--out", str(tmp_path)])
     assert bad.exit_code != 0
     shutil.rmtree(tmp_path)
+
+
+def test_pilots_that_do_not_look_fly_once_for_every_weather_and_protocol(tmp_path: Path) -> None:
+    """The weather only post-processes the frames, so the blind baselines' flights in fog are
+    their clear flights; the expert and straight ignore the protocol. Each is flown once and
+    shown in every cell it stands for."""
+    for protocol in ("paper", "free"):
+        evaluate(EvalConfig(pilots=("expert", "forward"), cells=("static-clear", "static-fog"),
+                            protocol=protocol, trials=1, out=tmp_path, progress=False))
+    folders = sorted(p.parent.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("settings.json"))
+    assert folders == ["expert/any/forest/static-clear", "forward/free/forest/static-clear",
+                       "forward/paper/forest/static-clear"]
+    table = build_closed_loop_table(tmp_path)
+    for protocol in ("paper", "free"):
+        clear = table.entries[(protocol, "forest", "static-clear", "expert")]
+        fog = table.entries[(protocol, "forest", "static-fog", "expert")]
+        assert fog.records == clear.records and fog.shared == "weather" and fog.text().endswith("†")
+    assert table.entries[("free", "forest", "static-fog", "forward")].shared == "weather"

@@ -51,7 +51,7 @@ def test_distractor_appears_beside_the_target_and_the_expert_ignores_it() -> Non
 def test_evaluate_records_interventions(tmp_path: Path) -> None:
     evaluate(EvalConfig(pilots=("expert",), trials=2, intervention="move-target",
                         intervention_s=1.0, out=tmp_path, progress=False))
-    records = read_records(tmp_path / "expert" / "paper" / "forest" / "static-clear+move-target")
+    records = read_records(tmp_path / "expert" / "any" / "forest" / "static-clear+move-target")
     assert len(records) == 2
     assert all(r["intervention"] == "move-target" for r in records.values())
     applied = [r for r in records.values() if r["intervention_s"] is not None]

@@ -35,8 +35,9 @@ def test_every_artifact_exists(smoke: Result) -> None:
     cells = {p.parent.relative_to(out / "evals") for p in (out / "evals").rglob("episodes.csv")}
     for pilot in ("expert", "straight", "forward", "ncp-seed0-static-forest", "cnn-seed0-static-forest"):
         for protocol in ("paper", "free"):
+            filed = "any" if pilot in ("expert", "straight") else protocol  # they fly protocol-free
             for cell in ("static-clear", "static-detour-clear", "static-clear+move-target"):
-                assert Path(pilot) / protocol / "forest" / cell in cells, (pilot, protocol, cell)
+                assert Path(pilot) / filed / "forest" / cell in cells, (pilot, protocol, cell)
     assert list((out / "evals").rglob("videos/trial000.mp4"))
     analysis = out / "analysis"
     assert len(list(analysis.glob("explain/*/episode*-figure.png"))) >= 2

@@ -211,7 +211,10 @@ class AttentionTable:
             "",
             "Score = share of saliency mass inside the target's mask / share of the image the "
             "mask covers: 1 = no preference (uniform map), higher = on the target, 0 = never "
-            "on it; the mask itself scores the maximum. Mean with 95% bootstrap interval.",
+            "on it; the mask itself scores the maximum. Mean with 95% bootstrap interval. "
+            "`<model> untrained`: the same architecture with fresh weights on the same frames "
+            "(first weather): a saturated red cube lifts even a random conv head above 1, so a "
+            "trained model's score is read against its untrained twin.",
             "",
             "| model | weather | mean | 95% interval | median | frames |",
             "|---|---|---:|---:|---:|---:|",
@@ -355,6 +358,9 @@ def attention_on_target(config: AttentionConfig) -> AttentionResult:
                     maps = saliency(run.policy, images[start:stop], config.method)
                     scores[r, w, start:stop] = attention_scores(maps, mask[start:stop], config.dilate)
                     progress.advance(task, stop - start)
+    # the same architectures untrained (seeded): a saturated red cube lifts even a random conv
+    # head above 1, so a trained model's score means something only beside its untrained twin
+    untrained = _untrained_scores(runs, np.concatenate(per_weather[0]), mask, config)
     result_scores = AttentionScores(
         labels=tuple(labels), weathers=config.weathers, scores=scores,
         slots=np.concatenate(slots), records=np.concatenate(records),
@@ -371,13 +377,41 @@ def attention_on_target(config: AttentionConfig) -> AttentionResult:
         "scored": len(mask), "episodes": len(chosen), "reproduction_error": error,
     }  # fmt: skip
     table = build_table(result_scores, [str(r.path.parent) for r in runs], settings,
-                        config.resamples, config.seed)  # fmt: skip
+                        config.resamples, config.seed, untrained)  # fmt: skip
     return AttentionResult(table, result_scores, write_outputs(table, result_scores, config.out))
 
 
+def _untrained_scores(runs: list[Any], images: NDArray[np.uint8], mask: NDArray[np.bool_],
+                      config: AttentionConfig) -> dict[str, NDArray[np.float64]]:
+    """Scores of each model family untrained (fresh weights seeded by ``config.seed``) on the
+    first weather's frames."""
+    import torch
+
+    from causalnav.analysis.attention import attention_scores
+    from causalnav.analysis.saliency import saliency
+    from causalnav.models import Policy
+
+    out: dict[str, NDArray[np.float64]] = {}
+    for run in runs:
+        family = str(run.meta.get("model"))
+        if family in out:
+            continue
+        torch.manual_seed(config.seed)
+        policy = Policy(run.policy.config).eval()
+        values = np.full(len(mask), np.nan)
+        for start in range(0, len(images), config.batch_size):
+            stop = min(start + config.batch_size, len(images))
+            maps = saliency(policy, images[start:stop], config.method)
+            values[start:stop] = attention_scores(maps, mask[start:stop], config.dilate)
+        out[family] = values
+    return out
+
+
 def build_table(scores: AttentionScores, run_paths: list[str], settings: dict[str, Any],
-                resamples: int = 2000, seed: int = 0) -> AttentionTable:
-    """Rows per run x weather (in that order) and the two reference rows."""
+                resamples: int = 2000, seed: int = 0,
+                untrained: dict[str, NDArray[np.float64]] | None = None) -> AttentionTable:
+    """Rows per run x weather (in that order), the two reference rows, and a reference row per
+    model family untrained (on the first weather)."""
     from causalnav.analysis.attention import bootstrap_mean
 
     def row(model: str, run: str, weather: str, values: NDArray[np.float64],
@@ -393,6 +427,8 @@ def build_table(scores: AttentionScores, run_paths: list[str], settings: dict[st
             for w, weather in enumerate(scores.weathers)]  # fmt: skip
     rows.append(row(UNIFORM_LABEL, "", ANY_WEATHER, scores.uniform, reference=True))
     rows.append(row(MASK_LABEL, "", ANY_WEATHER, scores.mask, reference=True))
+    for family, values in (untrained or {}).items():
+        rows.append(row(f"{family} untrained", "", scores.weathers[0], values, reference=True))
     return AttentionTable(tuple(rows), settings)
 
 

@@ -42,7 +42,14 @@ import numpy as np
 from causalnav.errors import ConfigError
 from causalnav.evaluation.cells import Cell, resolve_cells
 from causalnav.evaluation.interventions import check_intervention, make_intervention
-from causalnav.evaluation.pilots import BASELINES, check_protocol, is_run_spec
+from causalnav.evaluation.pilots import (
+    ANY_PROTOCOL,
+    BASELINES,
+    PROTOCOL_FREE,
+    WEATHER_BLIND,
+    check_protocol,
+    is_run_spec,
+)
 from causalnav.parallel import check_workers, run_jobs
 
 #: Sub-stream of the evaluation seeds.
@@ -210,9 +217,22 @@ def cell_settings(config: EvalConfig, pilot: PilotSpec, cell: Cell) -> dict[str,
             "intervention_s": config.intervention_s if config.intervention else None}
 
 
+def flown_as(spec: str, protocol: str, cell: Cell) -> tuple[str, Cell]:
+    """The protocol and cell a pilot's records of ``cell`` are filed under: a pilot that does not
+    read the image flies in clear weather (the weather only changes the frames), a protocol-free
+    one under ``"any"``; the closed-loop table shows them in every cell they stand for."""
+    if spec in WEATHER_BLIND:
+        cell = Cell(cell.task, "Clear-v0")
+    return (ANY_PROTOCOL if spec in PROTOCOL_FREE else protocol), cell
+
+
 def cell_folder(out: Path, pilot: PilotSpec, protocol: str, world: str, cell: Cell,
                 intervention: str | None = None) -> Path:
     return out / pilot.key / protocol / world / (cell.name + (f"+{intervention}" if intervention else ""))
+
+
+#: Settings that say which asked cells a folder's records stand for (merged, not compared).
+STANDS_FOR = ("stands_for", "protocols_for")
 
 
 def _open_cell(folder: Path, settings: dict[str, Any]) -> dict[int, dict[str, Any]]:
@@ -220,7 +240,10 @@ def _open_cell(folder: Path, settings: dict[str, Any]) -> dict[int, dict[str, An
     path = folder / SETTINGS_FILE
     if path.is_file():
         stored = json.loads(path.read_text())
-        keys = sorted((set(stored) | set(settings)) - {"code_version"})
+        merged = {k: sorted(set(stored.get(k, [])) | set(settings[k])) for k in STANDS_FOR}
+        if any(merged[k] != stored.get(k) for k in STANDS_FOR):
+            _write_atomic(path, json.dumps({**stored, **merged}, indent=1, sort_keys=True) + "\n")
+        keys = sorted((set(stored) | set(settings)) - {"code_version", *STANDS_FOR})
         diffs = [f"{k}: stored {stored.get(k)!r}, asked {settings.get(k)!r}" for k in keys
                  if stored.get(k) != settings.get(k)]
         if diffs:
@@ -393,10 +416,21 @@ def evaluate(config: EvalConfig, on_record: Callable[[dict[str, Any]], None] | N
     folders: dict[str, tuple[dict[int, dict[str, Any]], dict[str, Any]]] = {}
     flights: dict[str, Any] = {}
     for pilot in pilots:
-        for cell in cells:
-            folder = cell_folder(config.out, pilot, config.protocol, config.world_kind, cell,
+        for asked in cells:
+            protocol, cell = flown_as(pilot.spec, config.protocol, asked)
+            folder = cell_folder(config.out, pilot, protocol, config.world_kind, cell,
                                  config.intervention)
-            settings = cell_settings(config, pilot, cell)
+            name = cell.name + (f"+{config.intervention}" if config.intervention else "")
+            asked_name = asked.name + (f"+{config.intervention}" if config.intervention else "")
+            settings = {**cell_settings(config, pilot, cell), "protocol": protocol,
+                        "stands_for": [asked_name], "protocols_for": [config.protocol]}
+            if str(folder) in folders:  # one flight serves several asked cells
+                stored = folders[str(folder)][1]
+                for key, value in (("stands_for", asked_name), ("protocols_for", config.protocol)):
+                    stored[key] = sorted(set(stored[key]) | {value})
+                _open_cell(folder, stored)
+                continue
+            assert name == settings["cell"]
             done = _open_cell(folder, settings)
             folders[str(folder)] = (done, settings)
             if config.video:
@@ -407,7 +441,7 @@ def evaluate(config: EvalConfig, on_record: Callable[[dict[str, Any]], None] | N
                               config.time_limit_s, k < config.video, config.intervention,
                               config.intervention_s)
                      for k in range(config.trials) if k not in done]
-    with EvalProgress(total=sum(config.trials for _ in folders), done=sum(len(d) for d, _ in folders.values()),
+    with EvalProgress(total=config.trials * len(folders), done=sum(len(d) for d, _ in folders.values()),
                       enabled=config.progress) as progress:
         for folder, (done, _) in folders.items():
             if len(done) >= config.trials:

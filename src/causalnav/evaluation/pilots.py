@@ -32,6 +32,14 @@ from causalnav.geometry import bearing
 from causalnav.tasks.commands import DEFAULT_YAW_RATE, direction_to_action
 
 PROTOCOLS = ("paper", "free")
+#: What a protocol-free pilot's records are filed under: they fly the same under either protocol.
+ANY_PROTOCOL = "any"
+#: Pilots that never read the image: the weather (a post-process of the frames) cannot change
+#: their flight, so one flight in clear weather serves every weather of a task.
+WEATHER_BLIND = ("expert", "straight", "forward")
+#: Pilots whose commands do not depend on the protocol (the expert and straight face the marker
+#: by construction).
+PROTOCOL_FREE = ("expert", "straight")
 #: The yaw rule each protocol flies a direction with.
 PROTOCOL_YAW = {"paper": "target", "free": "velocity"}
 BASELINES = ("expert", "straight", "forward")

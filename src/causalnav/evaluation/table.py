@@ -41,6 +41,9 @@ class Entry:
     pilots: tuple[str, ...]
     partial: bool = False
     records: tuple[dict[str, Any], ...] = ()
+    #: the entry stands for a flight filed elsewhere (``"weather"``: the clear cell of a pilot
+    #: that does not look; ``"protocol"``: a protocol-free pilot's records), marked ``†``
+    shared: str = ""
 
     def intervention_text(self) -> str:
         """The intervention's own measures: re-targeting time or distractor visits."""
@@ -65,7 +68,7 @@ class Entry:
 
     def text(self) -> str:
         lo, hi = self.interval
-        star = "*" if self.partial else ""
+        star = ("*" if self.partial else "") + ("†" if self.shared == "weather" else "")
         return f"{100 * self.rate:.0f}% [{100 * lo:.0f}, {100 * hi:.0f}] n={self.n}{star}"
 
 
@@ -107,6 +110,9 @@ class ClosedLoopTable:
         parts = ["# Closed-loop success (paper Table 4)", "",
                  "Success in percent with the 95% Wilson interval and n (trials, seeds pooled); the "
                  f"paper's number (n={PAPER_N}) in parentheses. `*`: fewer trials than asked so far. "
+                 "`†`: the clear-weather flights of a pilot that never reads the image (the weather "
+                 "only changes the frames, so its flights are the same in every weather); the "
+                 "expert and straight fly the same under both protocols and are flown once. "
                  "Expert: the ceiling; straight: flies at the target's true position (needs no "
                  "vision); forward: the heading frame's forward direction (what a network that "
                  "ignores its image does)."]
@@ -217,12 +223,33 @@ def _color(row: str) -> Any:
     return cmap(index % 10)
 
 
+#: (pilot, trial -> record, trials asked, shared-from marker)
+Part = tuple[str, dict[int, dict[str, Any]], int, str]
+
+
+def _shared(pooled: dict[tuple[str, str, str, str], list[Part]],
+            stands: dict[tuple[str, str, str, str], tuple[list[str], list[str]]]) -> dict[tuple[str, str, str, str], list[Part]]:
+    """Entries filed once but standing for several asked cells (``stands_for`` and
+    ``protocols_for`` of their settings): a protocol-free pilot's records under every protocol
+    it was asked for, a non-looking pilot's clear flights in every weather it was asked for."""
+    out: dict[tuple[str, str, str, str], list[Part]] = {}
+    for key, parts in pooled.items():
+        protocol, world, cell, row = key
+        cells, protocols = stands.get(key, ([cell], [protocol]))
+        for p in protocols or [protocol]:
+            for c in cells or [cell]:
+                mark = "" if (p, c) == (protocol, cell) else ("weather" if c != cell else "protocol")
+                out.setdefault((p, world, c, row), []).extend((*part[:3], mark) for part in parts)
+    return out
+
+
 def build_closed_loop_table(evals: str | Path) -> ClosedLoopTable:
     """Read every cell folder under ``evals``; ``DataError`` when there is none."""
     root = Path(evals)
     if not root.is_dir():
         raise DataError(f"{root} is not an evaluation folder; run causalnav evaluate --out {root}")
-    pooled: dict[tuple[str, str, str, str], list[tuple[str, dict[int, dict[str, Any]], int]]] = defaultdict(list)
+    pooled: dict[tuple[str, str, str, str], list[Part]] = defaultdict(list)
+    stands: dict[tuple[str, str, str, str], tuple[list[str], list[str]]] = {}
     for settings_path in sorted(root.rglob(SETTINGS_FILE)):
         folder = settings_path.parent
         settings = json.loads(settings_path.read_text())
@@ -231,15 +258,19 @@ def build_closed_loop_table(evals: str | Path) -> ClosedLoopTable:
         records = read_records(folder)
         row = settings["pilot"] if settings["pilot"] in BASELINES else settings.get("model", settings["pilot"])
         key = (settings["protocol"], settings["world"], settings["cell"], row)
-        pooled[key].append((settings["pilot"], records, int(settings["trials"])))
+        pooled[key].append((settings["pilot"], records, int(settings["trials"]), ""))
+        cells, protocols = settings.get("stands_for", []), settings.get("protocols_for", [])
+        old_cells, old_protocols = stands.get(key, ([], []))
+        stands[key] = (sorted(set(old_cells) | set(cells)), sorted(set(old_protocols) | set(protocols)))
     if not pooled:
         raise DataError(f"{root} holds no evaluated cell (no {SETTINGS_FILE} with {RECORDS_FILE}); "
                         "run causalnav evaluate first")
     table = ClosedLoopTable()
-    for key, parts in pooled.items():
-        successes = sum(bool(r["success"]) for _, recs, _ in parts for r in recs.values())
-        n = sum(len(recs) for _, recs, _ in parts)
-        partial = any(len(recs) < trials for _, recs, trials in parts)
-        records = tuple(r for _, recs, _ in parts for _, r in sorted(recs.items()))
-        table.entries[key] = Entry(successes, n, tuple(sorted(p for p, _, _ in parts)), partial, records)
+    for key, parts in _shared(pooled, stands).items():
+        successes = sum(bool(r["success"]) for _, recs, _, _ in parts for r in recs.values())
+        n = sum(len(recs) for _, recs, _, _ in parts)
+        partial = any(len(recs) < trials for _, recs, trials, _ in parts)
+        records = tuple(r for _, recs, _, _ in parts for _, r in sorted(recs.items()))
+        table.entries[key] = Entry(successes, n, tuple(sorted(p for p, _, _, _ in parts)), partial,
+                                   records, shared=next((sh for _, _, _, sh in parts if sh), ""))
     return table

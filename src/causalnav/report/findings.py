@@ -120,21 +120,29 @@ def attention_findings(rows: Sequence[dict[str, Any]], model: str = "ncp") -> Fi
     """NCPs attend to the target more than the other models, per weather (score intervals), and
     more than a uniform map (score 1).
 
-    ``rows``: dicts with ``family`` (the model name), ``label`` (the run), ``weather``,
-    ``mean``, ``low``, ``high``, ``n``; several seeds of one family are judged one by one."""
+    ``rows``: dicts with ``family`` (the model name), ``label`` (the run), ``group`` (the
+    dataset and weather the scores share), ``mean``, ``low``, ``high``, ``n``; several seeds of
+    one family are judged one by one."""
     finding = Finding("NCPs attend to the target (more saliency on it than the other models)", NO_DATA)
     verdicts = []
-    for weather in sorted({r["weather"] for r in rows}):
-        here = [(r["family"], Estimate(r["label"], float(r["mean"]), float(r["low"]), float(r["high"]), int(r["n"])))
-                for r in rows if r["weather"] == weather]
+    for group in sorted({r["group"] for r in rows}):
+        every = [(r["family"], Estimate(r["label"], float(r["mean"]), float(r["low"]), float(r["high"]), int(r["n"])))
+                 for r in rows if r["group"] == group]
+        here = [(f, e) for f, e in every if not e.label.endswith("/untrained")]
+        twins = {f: e for f, e in every if e.label.endswith("/untrained")}
         others = [e for fam, e in here if fam != model]
         for fam, best in here:
             if fam != model:
                 continue
+            if fam in twins:
+                twin = twins[fam]
+                learned = "above" if best.low > twin.high else "below" if best.high < twin.low else "not apart from"
+                finding.evidence.append(f"{group}: {best.text(percent=False)} is {learned} its untrained "
+                                        f"twin {twin.text(percent=False)}")
             v = compare(best, others)
             verdicts.append(v)
             above = "is" if best.low > 1.0 else "is not"
-            finding.evidence.append(f"{weather}: {v}: " + "; ".join(e.text(percent=False) for _, e in here)
+            finding.evidence.append(f"{group}: {v}: " + "; ".join(e.text(percent=False) for _, e in here)
                                     + f"; {best.label} {above} clearly above a uniform map (1.0)")
     finding.verdict = combine(verdicts)
     return finding

@@ -153,11 +153,15 @@ def _attention_rows(results: Path) -> list[dict[str, Any]]:
     for path in sorted((results / "analysis").glob("attention/**/attention.csv")):
         with path.open() as f:
             for r in csv.DictReader(f):
-                if r.get("reference") in ("True", "true", "1") or r.get("mean") in (None, "", "nan"):
+                if r.get("mean") in (None, "", "nan"):
                     continue
                 label = r["model"]
+                if r.get("reference") in ("True", "true", "1"):
+                    if not label.endswith(" untrained"):
+                        continue  # the uniform map and the mask: constants of the score itself
+                    label = label.replace(" untrained", "/untrained")
                 rows.append({"family": label.replace(" ", "/").split("/")[0], "label": label,
-                             "weather": r["weather"], "mean": r["mean"], "low": r["ci_lo"],
+                             "group": f"{path.parent.name}, {r['weather']}", "mean": r["mean"], "low": r["ci_lo"],
                              "high": r["ci_hi"], "n": r["frames"]})
     return rows
 

@@ -301,6 +301,8 @@ def reproduce(preset: Preset, out: Path, *, ray_address: str | None = None, devi
               strategy: str | None = None, progress: bool = True) -> Result:
     """Run (or continue) every stage of ``preset`` into ``out``; return the report's path and the
     seconds of each stage. A stage that fails stops the run with its error; what finished stays."""
+    import logging
+
     from causalnav.reproduce.stages import stage_analysis, stage_report
 
     out = Path(out)
@@ -308,6 +310,12 @@ def reproduce(preset: Preset, out: Path, *, ray_address: str | None = None, devi
     plan = Plan.of(preset, out)
     seconds: dict[str, float] = {}
     report = None
+    # Lightning's per-run notices (accelerators, tips, checkpoint restores) would scroll the live
+    # view away; warnings still show
+    quiet = [logging.getLogger(n) for n in ("lightning.pytorch", "lightning.fabric")]
+    levels = [q.level for q in quiet]
+    for q in quiet:
+        q.setLevel(logging.WARNING)
     try:
         with LiveView(progress) as view:
             with _timed("collect", seconds):
@@ -323,5 +331,7 @@ def reproduce(preset: Preset, out: Path, *, ray_address: str | None = None, devi
             with _timed("report", seconds):
                 report = stage_report(plan, view, dict(seconds), _stored_totals(out, seconds))
     finally:
+        for q, lv in zip(quiet, levels, strict=True):
+            q.setLevel(lv)
         total = _record_timings(out, seconds)  # also when a stage failed: what it took stays known
     return Result(out, report, seconds, total)
