@@ -20,6 +20,7 @@ from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
+import torch
 
 from causalnav.training import TrainConfig, train
 from causalnav.training.datamodule import EpochShuffleSampler, ShardSampler
@@ -47,8 +48,12 @@ def _ddp(data: Path, out: Path, epochs: int) -> None:
 def test_two_cpu_processes_train_like_one(make_dataset: Callable[..., Path],
                                           tmp_path: Path) -> None:
     data = make_dataset(tmp_path / "blob", episodes=6, val_fraction=0.2, test_fraction=0.2)
-    one = train(TrainConfig(data=str(data), epochs=1, out=str(tmp_path / "one"),
-                            progress_bar=False, in_memory=True, **SETTINGS))  # type: ignore[arg-type]
+    threads = torch.get_num_threads()
+    try:
+        one = train(TrainConfig(data=str(data), epochs=1, out=str(tmp_path / "one"),
+                                progress_bar=False, in_memory=True, **SETTINGS))  # type: ignore[arg-type]
+    finally:
+        torch.set_num_threads(threads)  # threads=1 must not leak into the tests after this one
     _ddp(data, tmp_path / "two", epochs=1)
     two = tmp_path / "two" / one.relative_to(tmp_path / "one")
     a, b = _rows(one), _rows(two)

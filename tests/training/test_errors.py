@@ -94,3 +94,20 @@ def test_training_skips_a_corrupt_episode_before_the_first_epoch(
         run = load_run(train(config))
     assert len(run.meta["dataset"]["train_lengths"]) == len(train_slots) - 1
     assert run.meta["history"][-1]["epoch"] == 0
+
+
+def test_a_run_from_before_overlapping_validation_windows_names_its_stride() -> None:
+    """Old runs stored val_stride None, which meant stride = window; resuming one with the new
+    default (8) would change the validation windows in the middle of the run."""
+    from causalnav.training.checkpoints import check_resume
+
+    old = TrainConfig(data="d", window=16, val_stride=16).to_dict()
+    old["val_stride"] = None
+    meta = {"model": "lstm", "image_size": 32, "model_config": {}, "dataset": {"dataset_id": "x"},
+            "train_config": old}
+    expected = {"model": "lstm", "image_size": 32, "model_config": {}, "dataset_id": "x"}
+    new = TrainConfig(data="d", window=16)
+    with pytest.raises(ConfigError, match="setting val_stride: checkpoint has 16, asked for 8"):
+        check_resume(meta, {**expected, "resume_key": new.resume_key()}, Path("last.ckpt"))
+    check_resume(meta, {**expected, "resume_key": new.replace(val_stride=16).resume_key()},
+                 Path("last.ckpt"))

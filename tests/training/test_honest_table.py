@@ -88,12 +88,15 @@ def test_a_model_that_reads_its_images_beats_the_constant_and_the_table_says_so(
     table = build_validation_table(out)
     header, rows = table.detail("static", "forest")
     by_model = {r[0]: dict(zip(header, r, strict=True)) for r in rows}
-    assert list(by_model) == ["CNN", "LSTM", CONSTANT_TITLE, STRAIGHT_TITLE]
+    assert list(by_model)[:2] == ["CNN", "LSTM"]
+    assert [t.split(" (reference")[0] for t in list(by_model)[2:]] == [CONSTANT_TITLE,
+                                                                        STRAIGHT_TITLE]
     assert by_model["CNN"]["beats constant?"] == "yes [test]"
     assert by_model["CNN"]["seeds"] == "2"
     assert by_model["LSTM"]["beats constant?"] == "no (worse) (1 seed) [test]"
     assert by_model["LSTM"]["paper val"] == "-0.823 ± 0.006"
-    assert by_model[CONSTANT_TITLE]["test"] != "-"
+    assert all(by_model[t]["test"] != "-" for t in list(by_model)[2:])
+    assert sum("(reference)" in t for t in by_model) == 1
     sizes = table.sizes("static", "forest")
     assert "val: 8 windows (stride 8) from 1 episode; test: 8 windows from 1 held-out episode" \
         in sizes
@@ -112,6 +115,7 @@ def test_a_model_that_reads_its_images_beats_the_constant_and_the_table_says_so(
     assert rows_csv["cnn"]["beats_constant"] == "yes" and rows_csv["cnn"]["verdict_split"] == "test"
     assert float(rows_csv["cnn"]["delta_test_mean"]) < 0 < float(rows_csv["lstm"]["delta_test_mean"])
     assert rows_csv["cnn"]["constant_test"] == rows_csv["lstm"]["constant_test"] != ""
+    assert rows_csv["cnn"]["reference"] in ("constant", "straight")
 
 
 def test_verdict_follows_the_numbers_and_their_seed_spread() -> None:
@@ -136,7 +140,7 @@ def test_table_from_summaries_with_and_without_test_splits(tmp_path: Path) -> No
     for seed, (val, test) in enumerate([(-0.91, -0.905), (-0.89, -0.895)]):
         _summary(tmp_path, "ncp", seed, best_val_loss=val, test_loss=test,
                  untrained_val_loss=-0.5, constant_val_loss=-0.90, constant_test_loss=-0.90,
-                 straight_val_loss=-0.904, straight_test_loss=-0.899, val_windows=21,
+                 straight_val_loss=-0.895, straight_test_loss=-0.899, val_windows=21,
                  val_episodes=2, val_stride=8, test_windows=29, test_episodes=2)
     # a run from before test splits and constants: only its validation number
     _summary(tmp_path, "lstm", 0, best_val_loss=-0.88)
@@ -147,9 +151,26 @@ def test_table_from_summaries_with_and_without_test_splits(tmp_path: Path) -> No
     assert ncp["val"] == "-0.900 ± 0.014" and ncp["test"] == "-0.900 ± 0.007"
     assert ncp["Δ val"] == "+0.000 ± 0.014" and ncp["untrained val"] == "-0.500 ± 0.000"
     assert lstm["test"] == "no test split" and lstm["beats constant?"] == "-"
-    assert [r[0] for r in rows[2:]] == [CONSTANT_TITLE, STRAIGHT_TITLE]
+    assert [r[0] for r in rows[2:]] == [CONSTANT_TITLE + " (reference)", STRAIGHT_TITLE]
     assert rows[2][2:4] == ["-0.900", "-0.900"]
     sizes = table.sizes("static", "forest")
     assert "val: 21 windows (stride 8) from 2 episodes; test: 29 windows" in sizes
     assert "some runs have no test number" in sizes
     assert "no test split" in table.markdown()
+    old = tmp_path / "old"
+    _summary(old, "lstm", 0, best_val_loss=-0.88)
+    assert "written before this table" in build_validation_table(old).sizes("static", "forest")
+
+
+def test_the_reference_is_the_constant_that_does_better_on_validation(tmp_path: Path) -> None:
+    """Straight ahead needs no data: when it beats the fitted constant on validation, models are
+    judged against it (the test split never chooses)."""
+    _summary(tmp_path, "ncp", 0, best_val_loss=-0.93, test_loss=-0.91, constant_val_loss=-0.92,
+             constant_test_loss=-0.95, straight_val_loss=-0.94, straight_test_loss=-0.90)
+    table = build_validation_table(tmp_path)
+    cell = table.cells[("static", "forest", "ncp")]
+    assert cell.references() == ["straight"]
+    assert cell.deltas("val") == pytest.approx([0.01]) and cell.deltas("test") == pytest.approx([-0.01])
+    assert cell.beats_constant == "yes (1 seed)"  # on test, against straight ahead
+    _, rows = table.detail("static", "forest")
+    assert [r[0] for r in rows[1:]] == [CONSTANT_TITLE, STRAIGHT_TITLE + " (reference)"]

@@ -97,5 +97,5 @@ def register(app: typer.Typer) -> None:
                 f"(epoch {summary['best_epoch']}), {test}, best constant "
                 f"{float('nan') if constant is None else constant:.4f} (val), untrained "
                 f"{summary['untrained_val_loss']:.4f}, "
-                f"{summary['windows_per_s'] or float('nan'):.1f} windows/s"
+                f"{summary['windows_per_s'] or float('nan'):.1f} windows/s", soft_wrap=True,
             )

@@ -34,6 +34,10 @@ def _finite(value: Any) -> float | None:
     return value if math.isfinite(value) else None
 
 
+def _at(values: Sequence[float | None], i: int) -> float | None:
+    return values[i] if i < len(values) else None
+
+
 def verdict(differences: Sequence[float]) -> str:
     """Whether a model beats a constant, from its per-seed loss minus the constant's loss on the
     same windows (negative: the model is better).
@@ -109,13 +113,32 @@ class Cell:
         """Every seed has a test loss (then the verdict is taken on the test split)."""
         return bool(self.test_losses) and len(self.tests) == len(self.losses)
 
+    def references(self) -> list[str | None]:
+        """Per seed, the constant the model is judged against: ``"constant"`` (fitted on the
+        training split) or ``"straight"`` (straight ahead), whichever scored the lower
+        *validation* loss on that run's windows (neither uses an image; the test split never
+        chooses); ``None`` where the run recorded neither."""
+        refs: list[str | None] = []
+        for i in range(len(self.losses)):
+            fitted, straight = _at(self.constant_val, i), _at(self.straight_val, i)
+            if fitted is None and straight is None:
+                refs.append(None)
+            elif straight is None or (fitted is not None and fitted <= straight):
+                refs.append("constant")
+            else:
+                refs.append("straight")
+        return refs
+
     def deltas(self, split: str) -> list[float]:
-        """Per seed, the model's loss minus the best constant's on the same ``"val"`` or
-        ``"test"`` windows (seeds without both numbers left out)."""
+        """Per seed, the model's loss minus the reference constant's (:meth:`references`) on the
+        same ``"val"`` or ``"test"`` windows (seeds without both numbers left out)."""
         ours = self.losses if split == "val" else self.test_losses
-        constant = self.constant_val if split == "val" else self.constant_test
-        return [a - b for a, b in zip(ours, constant, strict=False)
-                if a is not None and b is not None]
+        out = []
+        for i, (loss, ref) in enumerate(zip(ours, self.references(), strict=False)):
+            base = None if ref is None else _at(getattr(self, f"{ref}_{split}"), i)
+            if loss is not None and base is not None:
+                out.append(loss - base)
+        return out
 
     @property
     def verdict_split(self) -> str:

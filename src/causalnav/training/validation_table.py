@@ -46,17 +46,19 @@ CSV_COLUMNS = ("task", "world", "model", "n_seeds", "seeds", "mean", "std",
                "test_mean", "test_std", "n_test", "untrained_mean",
                "constant_val", "constant_test", "straight_val", "straight_test",
                "delta_val_mean", "delta_val_std", "delta_test_mean", "delta_test_std",
-               "beats_constant", "verdict_split",
+               "beats_constant", "verdict_split", "reference",
                "val_windows", "val_episodes", "val_stride", "test_windows", "test_episodes")
 #: Columns of the task x world tables (explained in the Markdown and under the console tables).
 DETAIL_HEADER = ["Model", "seeds", "val", "test", "Δ val", "Δ test", "beats constant?",
                  "untrained val", "paper val"]
 LEGEND = ("val: the best epoch's loss on the validation episodes (which chose the epoch); test: "
           "that checkpoint's loss on held-out episodes used neither for training nor for choosing "
-          "the epoch. Δ: the model's loss minus the loss of the best constant direction (the "
-          "normalised sum of the training labels, the constant that maximises the mean cosine on "
-          "the training windows) on the same windows, per seed, mean ± std; negative is better "
-          "than the constant. beats constant?: yes when mean + std < 0, no (worse) when mean - "
+          "the epoch. Δ: the model's loss minus the loss of the reference constant direction on "
+          "the same windows, per seed, mean ± std; negative is better than the constant. The "
+          "reference (marked) is the better on validation of two pilots that ignore the camera: "
+          "the best constant fitted on the training split (the normalised sum of the training "
+          "labels, the constant that maximises the mean cosine on the training windows) and "
+          "straight ahead. beats constant?: yes when mean + std < 0, no (worse) when mean - "
           "std > 0, no (tie) otherwise, taken on the split in brackets (test when every seed has "
           "one). A model that does not beat a constant has not shown that it uses its images.")
 
@@ -149,12 +151,15 @@ class ValidationTable:
                 _format_values([u for u in cell.untrained if u is not None]),
                 "-" if paper is None else f"{paper[0]:.3f} ± {paper[1]:.3f}",
             ])
+        refs = {r for cell in self.trained(task, world) for r in cell.references()} - {None}
         for title, which in ((CONSTANT_TITLE, "constant"), (STRAIGHT_TITLE, "straight")):
             val, test = self.constant(task, world, "val", which), self.constant(task, world, "test", which)
             if val is None and test is None:
                 continue
-            rows.append([title, "-", _format_spread(val), _format_spread(test),
-                         "0" if which == "constant" else "-", "0" if which == "constant" else "-",
+            mark = (" (reference)" if refs == {which} else
+                    " (reference for some runs)" if which in refs else "")
+            rows.append([title + mark, "-", _format_spread(val), _format_spread(test),
+                         "0" if refs == {which} else "-", "0" if refs == {which} else "-",
                          "-", "-", "-"])
         return list(DETAIL_HEADER), rows
 
@@ -167,6 +172,9 @@ class ValidationTable:
             text = "/".join(str(v) for v in values) if values else "?"
             return text + (f" {noun}" + ("" if values == [1] else "s") if noun else "")
 
+        if not any(v is not None for c in cells for v in c.val_windows):
+            return ("val: windows not recorded, no constants and no test numbers: these runs "
+                    "were written before this table; train them again (another --out) to get them")
         text = (f"val: {seen('val_windows', 'window')} (stride {seen('val_stride')}) from "
                 f"{seen('val_episodes', 'episode')}")
         if any(c.tests for c in cells):
@@ -242,6 +250,7 @@ class ValidationTable:
                         "delta_test_std": f"{_std(dt):.6f}" if dt else "",
                         "beats_constant": cell.beats_constant,
                         "verdict_split": cell.verdict_split if cell.deltas(cell.verdict_split) else "",
+                        "reference": " ".join(sorted({r for r in cell.references() if r})),
                         "val_windows": joined(cell.val_windows),
                         "val_episodes": joined(cell.val_episodes),
                         "val_stride": joined(cell.val_stride),
