@@ -9,7 +9,6 @@ the same state gives the same frame, bit for bit.
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -17,30 +16,15 @@ from mujoco.gl_context import GLContext  # type: ignore[attr-defined]
 
 from causalnav.errors import ConfigError
 from causalnav.geometry import camera_intrinsics, project
+from causalnav.sim.contract import Frame, check_image_size
+
+__all__ = ["CameraRenderer", "Frame", "validate_image_size"]
 
 
 def validate_image_size(size: object) -> int:
-    """Return `size` as an int if it is a positive even number of pixels, else raise `ConfigError`."""
-    if isinstance(size, bool) or not isinstance(size, int | np.integer) or size <= 0 or size % 2:
-        raise ConfigError(f"image_size={size!r} must be a positive even integer number of pixels (e.g. 64, 128, 256)")
-    if size > 2048:
-        raise ConfigError(f"image_size={size!r} is larger than the 2048 px the offscreen buffer allows")
-    return int(size)
-
-
-@dataclass(frozen=True)
-class Frame:
-    """One camera frame.
-
-    Attributes:
-        rgb: uint8 (H, W, 3).
-        depth: float32 (H, W), distance along the optical axis in m.
-        seg: int32 (H, W) geom id per pixel (-1 for sky), or None when not asked for.
-    """
-
-    rgb: np.ndarray
-    depth: np.ndarray
-    seg: np.ndarray | None = None
+    """Return `size` as an int if it is a positive even number of pixels the offscreen buffer
+    takes (at most 2048), else raise `ConfigError`."""
+    return check_image_size(size, largest=2048)
 
 
 class CameraRenderer:

@@ -22,7 +22,8 @@ import numpy as np
 
 from causalnav.errors import ConfigError
 from causalnav.geometry import quaternion_yaw, yaw_quaternion
-from causalnav.sim.camera import CameraRenderer, Frame, validate_image_size
+from causalnav.sim.camera import CameraRenderer, validate_image_size
+from causalnav.sim.contract import Frame, check_action
 from causalnav.sim.controller import VelocityController
 from causalnav.sim.drone import DroneConfig
 from causalnav.sim.lidar import Lidar, LidarConfig
@@ -210,7 +211,7 @@ class CausalNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         """Hold the command `action` (vx, vy, vz m/s world, yaw rad) for one control step (50 ms)."""
         self._require()
-        act = self._check_action(action)
+        act = check_action(action)
         model, data = self.model, self.data
         assert model is not None and data is not None
         h = self._scene.drone  # type: ignore[union-attr]
@@ -381,17 +382,6 @@ class CausalNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             target[...] = value
         self.markers.sync_from(d)
         mujoco.mj_forward(self.model, d)
-
-    def _check_action(self, action: Any) -> np.ndarray:
-        try:
-            act = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError) as err:
-            raise ConfigError(f"action {action!r} must be 4 numbers (vx, vy, vz m/s, yaw rad)") from err
-        if act.shape != (4,):
-            raise ConfigError(f"action has shape {act.shape}; allowed: (4,) = (vx, vy, vz m/s, yaw rad)")
-        if not np.all(np.isfinite(act)):
-            raise ConfigError(f"action {act.tolist()} contains NaN or inf; all 4 entries must be finite")
-        return act
 
     def _observation(self) -> dict[str, np.ndarray]:
         assert self._camera is not None and self.data is not None

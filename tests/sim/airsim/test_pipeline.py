@@ -81,13 +81,13 @@ def test_evaluate_two_trials_through_airsim(aligned: Any, tmp_path: Any, monkeyp
     out = evaluate(EvalConfig(pilots=("expert", "straight"), world="airsim", trials=2, out=tmp_path,
                               progress=False))
     for pilot in ("expert", "straight"):
-        records = read_records(out / pilot / "paper" / "airsim" / "static-clear")
+        records = read_records(out / pilot / "any" / "airsim" / "static-clear")  # protocol-free pilots
         assert sorted(records) == [0, 1]
         for r in records.values():
             assert r["world_seed"] is None and r["min_clearance"] is None  # no world, no ground truth
             assert r["steps"] > 0 and r["path_length"] > 0
-    expert = read_records(out / "expert" / "paper" / "airsim" / "static-clear")
-    straight = read_records(out / "straight" / "paper" / "airsim" / "static-clear")
+    expert = read_records(out / "expert" / "any" / "airsim" / "static-clear")
+    straight = read_records(out / "straight" / "any" / "airsim" / "static-clear")
     assert [r["episode_seed"] for r in expert.values()] == [r["episode_seed"] for r in straight.values()]
     assert sum(r["success"] for r in expert.values()) >= 1
 

@@ -34,11 +34,12 @@ from causalnav.geometry import camera_pose, quaternion_to_matrix, quaternion_yaw
 from causalnav.sim.airsim.client import Simulator
 from causalnav.sim.airsim.config import AirSimConfig
 from causalnav.sim.airsim.frames import camera_mount
-from causalnav.sim.airsim.scene import AirSimCamera, Frame, SceneMarkers, check_image_size
+from causalnav.sim.airsim.scene import AirSimCamera, SceneMarkers
 from causalnav.sim.airsim.settings import read_settings
 from causalnav.sim.airsim.start import find_free_start, survey
 from causalnav.sim.airsim.vehicle import CONTROL_RATE_HZ, AirSimVehicle
 from causalnav.sim.airsim.weather import describe, sim_weather_params
+from causalnav.sim.contract import Frame, check_action, check_image_size
 from causalnav.tasks.protocol import Task, make_task
 
 #: Sub-streams of the episode seed, the MuJoCo env's (`default_rng([episode_seed, stream])`).
@@ -173,7 +174,7 @@ class AirSimEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         most ``max_yaw_rate * 50 ms``, as the MuJoCo drone's controller does."""
         if self.episode_seed is None:
             raise gym.error.ResetNeeded("call reset() before step()")
-        act = self._check_action(action)
+        act = check_action(action)
         cfg = self.config
         v = act[:3].copy()
         speed = math.hypot(v[0], v[1])
@@ -219,18 +220,6 @@ class AirSimEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         return find_free_start(self.home_map, self.home, rng, radius=cfg.start_radius, height=cfg.start_height,
                                clearance=cfg.start_clearance, bounds=self.bounds, attempts=cfg.start_attempts,
                                accept=accept)
-
-    @staticmethod
-    def _check_action(action: Any) -> NDArray[np.float64]:
-        try:
-            act = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError) as err:
-            raise ConfigError(f"action {action!r} must be 4 numbers (vx, vy, vz m/s, yaw rad)") from err
-        if act.shape != (4,):
-            raise ConfigError(f"action has shape {act.shape}; allowed: (4,) = (vx, vy, vz m/s, yaw rad)")
-        if not np.all(np.isfinite(act)):
-            raise ConfigError(f"action {act.tolist()} contains NaN or inf; all 4 entries must be finite")
-        return act
 
     # ----------------------------------------------------------------- sensors
     def lidar_scan(self) -> NDArray[np.float64]:

@@ -9,7 +9,6 @@ objects (``simSpawnObject``), each with its own segmentation colour index, and m
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -20,18 +19,12 @@ from causalnav.geometry import camera_intrinsics
 from causalnav.sim.airsim.client import Simulator, import_client
 from causalnav.sim.airsim.config import HIDDEN_POSITION, AirSimConfig
 from causalnav.sim.airsim.frames import NedFrame, perspective_to_planar
+from causalnav.sim.contract import Frame
 
 #: Names of the spawned markers start with this (stale ones from an earlier run are removed).
 MARKER_PREFIX = "causalnav_marker_"
 #: Unreal console command that makes Cosys-AirSim rescan the scene for instance segmentation.
 SEGMENTATION_REFRESH = "ke * ForceUpdateInstanceSegmentation"
-
-
-def check_image_size(size: object) -> int:
-    """``size`` as an int if it is a positive even number of pixels, else ``ConfigError``."""
-    if isinstance(size, bool) or not isinstance(size, int | np.integer) or size <= 0 or size % 2:
-        raise ConfigError(f"image_size={size!r} must be a positive even integer number of pixels (e.g. 64, 128, 256)")
-    return int(size)
 
 
 class AirSimCamera:
@@ -44,22 +37,6 @@ class AirSimCamera:
     def intrinsics(self) -> NDArray[np.float64]:
         """Pinhole matrix K (3, 3) in px (square pixels, principal point at the centre)."""
         return camera_intrinsics(self.size, self.fov_deg)
-
-
-@dataclass(frozen=True)
-class Frame:
-    """One camera frame (the fields of :class:`causalnav.sim.camera.Frame`).
-
-    Attributes:
-        rgb: uint8 (H, W, 3).
-        depth: float32 (H, W), distance along the optical axis in m.
-        seg: int32 (H, W) segmentation colour index per pixel (the target's is the env's
-            ``target_geom_id``; -1 where the colour is not in the palette), or None.
-    """
-
-    rgb: np.ndarray
-    depth: np.ndarray
-    seg: np.ndarray | None = None
 
 
 class SceneMarkers:

@@ -18,8 +18,9 @@ from causalnav.geometry import yaw_quaternion
 from causalnav.sim.airsim.client import Simulator, quat, vec
 from causalnav.sim.airsim.config import AirSimConfig
 from causalnav.sim.airsim.frames import NedFrame, sensor_points_to_vehicle
-from causalnav.sim.airsim.scene import MARKER_PREFIX, Frame, decode_frame
+from causalnav.sim.airsim.scene import MARKER_PREFIX, decode_frame
 from causalnav.sim.airsim.settings import DEPTH_PERSPECTIVE, SCENE, SEGMENTATION, SimSettings
+from causalnav.sim.contract import Frame
 
 CONTROL_RATE_HZ = 20
 
