@@ -100,9 +100,10 @@ def test_a_model_that_reads_its_images_beats_the_constant_and_the_table_says_so(
     sizes = table.sizes("static", "forest")
     assert "val: 8 windows (stride 8) from 1 episode; test: 8 windows from 1 held-out episode" \
         in sizes
-    # the paper's layout gets the constant as a row too
+    # the paper's layout gets the constants as rows too
     _, grid = table.grid("static")
-    assert grid[-1][0] == CONSTANT_TITLE and grid[-1][1] != "-"
+    assert [r[0] for r in grid[-2:]] == [CONSTANT_TITLE, STRAIGHT_TITLE]
+    assert grid[-2][1] != "-" and grid[-1][1] != "-"
 
     result = CliRunner().invoke(app, ["table", "validation", str(out), "--out", str(out / "t")])
     assert result.exit_code == 0, result.output

@@ -112,7 +112,7 @@ class ValidationTable:
 
     def grid(self, task: str) -> tuple[list[str], list[list[str]]]:
         """Header and rows of one task's table in the paper's layout: model, then (ours, paper)
-        per world; a last row for the best constant when the runs recorded it."""
+        per world; last rows for the two constant directions when the runs recorded them."""
         header = ["Model"]
         for world in self.worlds(task):
             title = WORLD_TITLES.get(world, world)
@@ -126,12 +126,13 @@ class ValidationTable:
                 paper = PAPER_VALIDATION.get(task, {}).get(world, {}).get(model)
                 row.append("-" if paper is None else f"{paper[0]:.3f} ± {paper[1]:.3f}")
             rows.append(row)
-        constants = [self.constant(task, w, "val") for w in self.worlds(task)]
-        if any(c is not None for c in constants):
-            row = [CONSTANT_TITLE]
-            for c in constants:
-                row += [_format_spread(c), "-"]
-            rows.append(row)
+        for title, which in ((CONSTANT_TITLE, "constant"), (STRAIGHT_TITLE, "straight")):
+            constants = [self.constant(task, w, "val", which) for w in self.worlds(task)]
+            if any(c is not None for c in constants):
+                row = [title]
+                for c in constants:
+                    row += [_format_spread(c), "-"]
+                rows.append(row)
         return header, rows
 
     def detail(self, task: str, world: str) -> tuple[list[str], list[list[str]]]:
