@@ -3,15 +3,16 @@
 #   - Mesa's EGL/OSMesa libraries so MuJoCo renders offscreen,
 #   - torch 2.13.0 first (on this project's machines that is the CPU wheel on disk; elsewhere set
 #     TORCH_SPEC, e.g. TORCH_SPEC="torch --index-url https://download.pytorch.org/whl/cu124"),
-#   - the package itself, editable, with its test tools and the Cosys-AirSim client (the AirSim
-#     backend's tests talk to a stand-in simulator through it).
+#   - Chromium (headless; the tests check that the report renders),
+#   - the package itself, editable, with its test tools, Ray (--ray-address) and the Cosys-AirSim
+#     client (the AirSim backend's tests talk to a stand-in simulator through it).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 SUDO=""
 if [ "$(id -u)" != "0" ] && command -v sudo >/dev/null; then SUDO="sudo"; fi
 if command -v apt-get >/dev/null; then
   missing=""
-  for pkg in libegl1 libgl1-mesa-dri libosmesa6; do
+  for pkg in libegl1 libgl1-mesa-dri libosmesa6 chromium; do
     dpkg -s "$pkg" >/dev/null 2>&1 || missing="$missing $pkg"
   done
   if [ -n "$missing" ]; then
@@ -21,5 +22,5 @@ if command -v apt-get >/dev/null; then
 fi
 PY=${PYTHON:-python3}
 $PY -m pip install -q ${TORCH_SPEC:-torch==2.13.0}
-$PY -m pip install -q -e ".[dev,airsim]"
+$PY -m pip install -q -e ".[dev,cluster,airsim]"
 echo "causalnav installed: $($PY -c 'import causalnav; print(causalnav.code_version())')"

@@ -94,7 +94,7 @@ def test_ray_address_without_ray_is_a_clear_error(tmp_path: Path,
     import sys
 
     monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` raises ImportError
-    with pytest.raises(ConfigError, match="needs Ray, which is not installed: `pip install ray`"):
+    with pytest.raises(ConfigError, match=r"needs Ray, which is not installed: pip install -e '\.\[cluster\]'"):
         collect(_config(tmp_path / "r", ray_address="ray://nowhere:10001"))
 
 
