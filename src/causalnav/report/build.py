@@ -139,7 +139,10 @@ def build_report(results: Path, seconds: dict[str, float] | None = None,
                f"{time.strftime('%Y-%m-%d %H:%M')} from the folders under `{results}`; every number "
                "below comes from them, and every finding is computed from those numbers.")
     findings = sections.findings(results)
-    report.add("## Findings\n\n" + "\n\n".join(f.markdown() for f in findings))
+    summary = _table(["claim of the paper", "our results"], [[f.claim, f"**{f.verdict}**"] for f in findings])
+    report.add("## Findings\n\nWritten by the code from the tables below: two rates (or means) are "
+               "told apart only when their 95% intervals do not overlap.\n\n" + summary + "\n\n"
+               + "\n\n".join(f.markdown() for f in findings))
     report.add("## Setup\n\n```toml\n" + preset_text.strip() + "\n```")
     report.add("**Versions**\n\n" + _table(["package", "version"], [[k, v] for k, v in _versions().items()]))
     report.add("**Machine**\n\n" + _table(["", ""], [[k, v] for k, v in _machine().items()]))

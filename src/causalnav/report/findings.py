@@ -44,7 +44,7 @@ class Finding:
     evidence: list[str] = field(default_factory=list)
 
     def markdown(self) -> str:
-        lines = [f"**{self.claim}** — our results: **{self.verdict}**."]
+        lines = [f"**{self.claim}** — our results: **{self.verdict}**.", ""]
         lines += [f"- {e}" for e in self.evidence]
         return "\n".join(lines)
 
