@@ -26,7 +26,11 @@ def _config(out: Path, **kw: object) -> CollectConfig:
 
 
 def _files(root: Path) -> dict[str, bytes]:
-    return {p.relative_to(root).as_posix(): p.read_bytes()
+    """Every file's bytes, with the recorded code version blanked (a commit while the tests run
+    moves HEAD between two collections)."""
+    import re
+
+    return {p.relative_to(root).as_posix(): re.sub(rb'"code_version": "[^"]*"', b'"code_version": ""', p.read_bytes())
             for p in sorted(root.rglob("*")) if p.is_file()}
 
 
