@@ -312,7 +312,9 @@ def reproduce(preset: Preset, out: Path, *, ray_address: str | None = None, devi
     report = None
     # Lightning's per-run notices (accelerators, tips, checkpoint restores) would scroll the live
     # view away; warnings still show
-    quiet = [logging.getLogger(n) for n in ("lightning.pytorch", "lightning.fabric")]
+    import lightning.pytorch  # noqa: F401  (its import sets its loggers to INFO: import it first)
+
+    quiet = [logging.getLogger(n) for n in ("lightning", "lightning.pytorch", "lightning.fabric")]
     levels = [q.level for q in quiet]
     for q in quiet:
         q.setLevel(logging.WARNING)
