@@ -214,7 +214,9 @@ class AttentionTable:
             "on it; the mask itself scores the maximum. Mean with 95% bootstrap interval. "
             "`<model> untrained`: the same architecture with fresh weights on the same frames "
             "(first weather): a saturated red cube lifts even a random conv head above 1, so a "
-            "trained model's score is read against its untrained twin.",
+            "trained model's score is read against its untrained twin (VisualBackProp reads only "
+            "the conv head, which every family initialises alike from the seed, so with it the "
+            "twins agree).",
             "",
             "| model | weather | mean | 95% interval | median | frames |",
             "|---|---|---:|---:|---:|---:|",
