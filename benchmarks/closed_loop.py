@@ -31,14 +31,14 @@ import causalnav  # noqa: F401  (headless GL before mujoco)
 SIZE, WEATHER = 128, "Fog-v0"
 
 
-def flight_spec() -> Any:
+def flight_spec(size: int = SIZE) -> Any:
     from causalnav.models import FlightSpec
 
     return FlightSpec(speed=2.0, yaw="target", yaw_rate=1.0, control_rate_hz=20.0, task="static",
-                      world="forest", image_size=SIZE)
+                      world="forest", image_size=size)
 
 
-def steps_per_s(steps: int, repeats: int) -> dict[str, float]:
+def steps_per_s(steps: int, repeats: int, size: int = SIZE, model: str = "ncp") -> dict[str, float]:
     """Median steps/s of the policy loop and of the bare env loop, interleaved."""
     import gymnasium as gym
     import torch
@@ -48,8 +48,8 @@ def steps_per_s(steps: int, repeats: int) -> dict[str, float]:
 
     torch.set_num_threads(1)
     torch.manual_seed(0)
-    pilot = PolicyPilot(build_model("ncp", SIZE), flight_spec(), "paper", name="ncp")
-    env = gym.make("causalnav/Forest-v0", image_size=SIZE, weather=WEATHER, task="static",
+    pilot = PolicyPilot(build_model(model, size), flight_spec(size), "paper", name=model)
+    env = gym.make("causalnav/Forest-v0", image_size=size, weather=WEATHER, task="static",
                    max_episode_steps=10**6)
     obs, info = env.reset(seed=3)
     start = {k: v.copy() for k, v in env.unwrapped.sim_state().items()}

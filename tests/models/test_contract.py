@@ -36,8 +36,10 @@ def test_sequence_equals_steps(policy) -> None:
             steps.append(y)
     assert seq.shape == (b, t, 3)
     assert h_seq.shape == (b, policy.state_size)
-    torch.testing.assert_close(torch.stack(steps, 1), seq, atol=1e-6, rtol=0)
-    torch.testing.assert_close(h, h_seq, atol=1e-6, rtol=0)
+    # float32: the conv head sees a batch of b*t frames in one call and b per step, whose
+    # summation orders differ (~1e-6, grown a little by the ODE solvers); a real mismatch is ~1e-1
+    torch.testing.assert_close(torch.stack(steps, 1), seq, atol=1e-5, rtol=1e-5)
+    torch.testing.assert_close(h, h_seq, atol=1e-5, rtol=1e-5)
 
 
 def test_state_carry_splits_a_sequence(policy) -> None:
@@ -47,7 +49,7 @@ def test_state_carry_splits_a_sequence(policy) -> None:
         whole, _ = policy(images)
         first, h = policy(images[:, :3])
         second, _ = policy(images[:, 3:], h)
-    torch.testing.assert_close(torch.cat([first, second], 1), whole, atol=1e-6, rtol=0)
+    torch.testing.assert_close(torch.cat([first, second], 1), whole, atol=1e-5, rtol=1e-5)
 
 
 def test_outputs_depend_on_images_and_gradients_reach_the_conv_head(policy) -> None:

@@ -228,11 +228,12 @@ def test_every_registered_model_trains_and_flies(
     summary = json.loads((run_dir / "summary.json").read_text())
     assert summary["model"] == model and summary["finished"]
     policy = load_policy(run_dir, model=model)
-    # the recorded best validation loss is what the loaded best checkpoint scores
+    # the recorded best validation loss is what the loaded best checkpoint scores (to float32
+    # batching noise, ~1e-5 for the ODE solvers; other weights score far off)
     config = small_config(model=model)
     assert config.val_stride is not None
     assert _val_loss(policy, Path(config.data), config.window, config.val_stride) == pytest.approx(
-        summary["best_val_loss"], abs=1e-5)
+        summary["best_val_loss"], abs=1e-4)
     direction, _ = policy.step(torch.rand(2, 3, 32, 32))
     assert direction.shape == (2, 3) and torch.isfinite(direction).all()
 
