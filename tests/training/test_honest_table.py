@@ -93,7 +93,7 @@ def test_a_model_that_reads_its_images_beats_the_constant_and_the_table_says_so(
                                                                         STRAIGHT_TITLE]
     assert by_model["CNN"]["beats constant?"] == "yes [test]"
     assert by_model["CNN"]["seeds"] == "2"
-    assert by_model["LSTM"]["beats constant?"] == "no (worse) (1 seed) [test]"
+    assert by_model["LSTM"]["beats constant?"] == "can't tell (1 seed) [test]"
     assert by_model["LSTM"]["paper val"] == "-0.823 ± 0.006"
     assert all(by_model[t]["test"] != "-" for t in list(by_model)[2:])
     assert sum("(reference)" in t for t in by_model) == 1
@@ -110,7 +110,7 @@ def test_a_model_that_reads_its_images_beats_the_constant_and_the_table_says_so(
     assert "beats constant?" in result.output and "Best constant" in result.output
     assert "yes [test]" in result.output
     text = (out / "t" / "validation.md").read_text()
-    assert "| CNN | 2 |" in text and "yes [test]" in text and "no (worse)" in text
+    assert "| CNN | 2 |" in text and "yes [test]" in text and "can't tell (1 seed)" in text
     with (out / "t" / "validation.csv").open() as f:
         rows_csv = {r["model"]: r for r in csv.DictReader(f)}
     assert rows_csv["cnn"]["beats_constant"] == "yes" and rows_csv["cnn"]["verdict_split"] == "test"
@@ -123,8 +123,8 @@ def test_verdict_follows_the_numbers_and_their_seed_spread() -> None:
     assert verdict([-0.05, -0.04, -0.06]) == "yes"
     assert verdict([0.01, 0.02]) == "no (worse)"
     assert verdict([-0.03, 0.02]) == "no (tie)"  # better on average, within the spread
-    assert verdict([0.0]) == "no (tie) (1 seed)"
-    assert verdict([-0.01]) == "yes (1 seed)"
+    assert verdict([0.0]) == "can't tell (1 seed)"
+    assert verdict([-0.01]) == verdict([0.05]) == "can't tell (1 seed)"  # no spread to judge by
     assert verdict([]) == "-"
 
 
@@ -172,6 +172,6 @@ def test_the_reference_is_the_constant_that_does_better_on_validation(tmp_path: 
     cell = table.cells[("static", "forest", "ncp")]
     assert cell.references() == ["straight"]
     assert cell.deltas("val") == pytest.approx([0.01]) and cell.deltas("test") == pytest.approx([-0.01])
-    assert cell.beats_constant == "yes (1 seed)"  # on test, against straight ahead
+    assert cell.beats_constant == "can't tell (1 seed)"  # one seed; its Δ on test is the number
     _, rows = table.detail("static", "forest")
     assert [r[0] for r in rows[1:]] == [CONSTANT_TITLE, STRAIGHT_TITLE + " (reference)"]

@@ -140,9 +140,10 @@ def build_report(results: Path, seconds: dict[str, float] | None = None,
                "below comes from them, and every finding is computed from those numbers.")
     findings = sections.findings(results)
     summary = _table(["claim of the paper", "our results"], [[f.claim, f"**{f.verdict}**"] for f in findings])
-    report.add("## Findings\n\nWritten by the code from the tables below: two rates (or means) are "
-               "told apart only when their 95% intervals do not overlap.\n\n" + summary + "\n\n"
-               + "\n\n".join(f.markdown() for f in findings))
+    report.add("## Findings\n\nWritten by the code from the tables below: two success rates are told "
+               "apart only when the 95% interval of their difference excludes 0 (Newcombe's, from the "
+               "Wilson intervals), two attention scores only when their 95% intervals do not overlap."
+               "\n\n" + summary + "\n\n" + "\n\n".join(f.markdown() for f in findings))
     report.add("## Setup\n\n```toml\n" + preset_text.strip() + "\n```")
     report.add("**Versions**\n\n" + _table(["package", "version"], [[k, v] for k, v in _versions().items()]))
     report.add("**Machine**\n\n" + _table(["", ""], [[k, v] for k, v in _machine().items()]))

@@ -1,12 +1,15 @@
 """The findings section: for each claim of the paper, what our numbers say, written by code.
 
-Every verdict is one of :data:`VERDICTS` and comes with the numbers behind it. Two rates (or
-means) are told apart only when their 95% intervals do not overlap; otherwise the verdict is
-"cannot tell apart at this sample size" and says so, with n.
+Every verdict is one of :data:`VERDICTS` and comes with the numbers behind it. Two success
+rates are told apart only when the 95% interval of their difference excludes 0 (Newcombe's
+hybrid score interval, built from the two Wilson intervals); two means (attention scores) only
+when their 95% intervals do not overlap. Otherwise the verdict is "cannot tell apart at this
+sample size" and says so, with n.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -49,14 +52,44 @@ class Finding:
         return "\n".join(lines)
 
 
-def compare(best: Estimate, others: Sequence[Estimate]) -> str:
-    """``best`` against every other: supports when it is above all of them (intervals apart),
-    contradicts when one is above it (intervals apart), otherwise cannot tell."""
+def rate_difference(a: Estimate, b: Estimate) -> tuple[float, float]:
+    """95% interval of ``a.value - b.value`` for two independent success rates whose ``low`` and
+    ``high`` are 95% Wilson intervals (Newcombe 1998, method 10). Narrower than asking the two
+    intervals not to overlap, which tests at about the 0.5% level instead of 5%."""
+    d = a.value - b.value
+    return (d - math.sqrt((a.value - a.low) ** 2 + (b.high - b.value) ** 2),
+            d + math.sqrt((a.high - a.value) ** 2 + (b.value - b.low) ** 2))
+
+
+def rate_verdict(a: Estimate, b: Estimate) -> str:
+    """Is rate ``a`` above rate ``b``: supports / contradicts (the difference's interval excludes
+    0) or cannot tell."""
+    if a.n == 0 or b.n == 0:
+        return NO_DATA
+    low, high = rate_difference(a, b)
+    return SUPPORTS if low > 0 else CONTRADICTS if high < 0 else CANNOT_TELL
+
+
+def difference_text(a: Estimate, b: Estimate) -> str:
+    low, high = rate_difference(a, b)
+    return (f"{a.label} - {b.label} {100 * (a.value - b.value):+.0f} points "
+            f"[{100 * low:+.0f}, {100 * high:+.0f}]")
+
+
+def _mean_verdict(a: Estimate, b: Estimate) -> str:
+    return SUPPORTS if a.low > b.high else CONTRADICTS if a.high < b.low else CANNOT_TELL
+
+
+def compare(best: Estimate, others: Sequence[Estimate], rates: bool = False) -> str:
+    """``best`` against every other: supports when it is above all of them, contradicts when one
+    is above it, otherwise cannot tell; rates by their difference's interval, means by
+    non-overlapping intervals."""
     if not others or best.n == 0:
         return NO_DATA
-    if any(o.low > best.high for o in others):
+    verdicts = [(rate_verdict if rates else _mean_verdict)(best, o) for o in others]
+    if CONTRADICTS in verdicts:
         return CONTRADICTS
-    if all(best.low > o.high for o in others):
+    if all(v == SUPPORTS for v in verdicts):
         return SUPPORTS
     return CANNOT_TELL
 
@@ -97,18 +130,20 @@ def closed_loop_findings(table: Any, model: str = "ncp") -> list[Finding]:
             where = f"{protocol}/{world}/{cell}"
             models = {r: _estimate(e, TITLES.get(r, r)) for r, e in entries.items() if r not in BASELINES}
             if model in models and len(models) > 1:
-                v = compare(models[model], [m for r, m in models.items() if r != model])
+                others = [m for r, m in models.items() if r != model]
+                v = compare(models[model], others, rates=True)
                 verdicts["beat"].append(v)
-                beat.evidence.append(f"{where}: {v}: " + "; ".join(m.text() for m in models.values()))
+                beat.evidence.append(f"{where}: {v}: " + "; ".join(m.text() for m in models.values())
+                                     + "; " + "; ".join(difference_text(models[model], o) for o in others))
                 if any(a in cell for a in ADVERSE):
                     verdicts["robust"].append(v)
                     robust.evidence.append(f"{where}: {v}")
             if "forward" in entries and models:
                 fwd = _estimate(entries["forward"], "forward")
                 for m in models.values():
-                    v = SUPPORTS if m.low > fwd.high else CONTRADICTS if m.high < fwd.low else CANNOT_TELL
+                    v = rate_verdict(m, fwd)
                     verdicts["use"].append(v)
-                    use.evidence.append(f"{where}: {m.text()} vs {fwd.text()}: {v}")
+                    use.evidence.append(f"{where}: {m.text()} vs {fwd.text()}, {difference_text(m, fwd)}: {v}")
     beat.verdict, use.verdict, robust.verdict = (combine(verdicts["beat"]), combine(verdicts["use"]),
                                                  combine(verdicts["robust"]))
     if not robust.evidence:
@@ -148,18 +183,23 @@ def attention_findings(rows: Sequence[dict[str, Any]], model: str = "ncp") -> Fi
     return finding
 
 
+#: The validation table's "beats constant?" verdicts -> the findings' (the table decides).
+TABLE_VERDICTS = {"yes": SUPPORTS, "no (worse)": CONTRADICTS, "no (tie)": CANNOT_TELL}
+
+
 def validation_findings(rows: Sequence[dict[str, Any]]) -> Finding:
-    """Do the trained models beat the best constant direction offline? ``rows`` hold
-    ``model``, ``loss`` (mean over seeds), ``constant`` (the best constant's loss on the same
-    windows), ``spread`` (std over seeds) per task x world x split."""
+    """Do the trained models beat the best constant direction offline? One row per task x world
+    x model of the validation table: ``model``, ``where``, ``beats`` (its "beats constant?"
+    verdict, which weighs Δ against the spread over seeds), ``split``, ``loss`` and
+    ``reference`` (the losses on that split), ``delta`` and ``spread`` (Δ's mean and std), ``seeds``."""
     finding = Finding("Offline, the trained models beat the best constant direction", NO_DATA)
     verdicts = []
     for r in rows:
-        margin = float(r["constant"]) - float(r["loss"])  # losses are negative cosines: lower is better
-        spread = float(r.get("spread") or 0.0)
-        v = SUPPORTS if margin > max(spread, 1e-3) else CONTRADICTS if margin < -max(spread, 1e-3) else CANNOT_TELL
+        v = TABLE_VERDICTS.get(str(r["beats"]), CANNOT_TELL if r["beats"] not in ("", "-") else NO_DATA)
         verdicts.append(v)
-        finding.evidence.append(f"{r.get('where', '')} {r['model']}: loss {float(r['loss']):.3f} vs constant "
-                                f"{float(r['constant']):.3f}: {v}")
+        finding.evidence.append(
+            f"{r.get('where', '')} {r['model']} ({r['split']}, {r['seeds']} seed(s)): loss {float(r['loss']):.3f} vs "
+            f"reference constant {float(r['reference']):.3f}, Δ {float(r['delta']):+.4f} ± {float(r['spread']):.4f}: "
+            f"{v}" + (" (one seed: no spread to judge by)" if str(r["seeds"]) == "1" else ""))
     finding.verdict = combine(verdicts)
     return finding

@@ -171,11 +171,14 @@ def _validation_rows(results: Path) -> list[dict[str, Any]]:
     for path in sorted((results / "tables").glob("yaw-*/validation.csv")):
         with path.open() as f:
             for r in csv.DictReader(f):
-                loss = r.get("test_mean") or r.get("mean")
-                constant = r.get("constant_test") or r.get("constant_val") or r.get("constant")
-                if r.get("model") and loss not in (None, "") and constant not in (None, ""):
-                    rows.append({"model": r["model"], "loss": loss, "constant": constant,
-                                 "spread": r.get("test_std") or r.get("std") or 0.0,
+                split = r.get("verdict_split") or "val"
+                loss = r.get("test_mean") if split == "test" else r.get("mean")
+                reference = r.get(f"{(r.get('reference') or 'constant').split()[0]}_{split}")
+                delta = r.get(f"delta_{split}_mean")
+                if r.get("model") and "" not in (loss or "", reference or "", delta or ""):
+                    rows.append({"model": r["model"], "loss": loss, "reference": reference, "delta": delta,
+                                 "spread": r.get(f"delta_{split}_std") or 0.0, "split": split,
+                                 "beats": r.get("beats_constant", ""), "seeds": r.get("n_seeds", "?"),
                                  "where": f"{path.parent.name}/{r.get('task', '')}-{r.get('world', '')}"})
     return rows
 

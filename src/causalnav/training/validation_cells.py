@@ -34,6 +34,10 @@ def _finite(value: Any) -> float | None:
     return value if math.isfinite(value) else None
 
 
+#: The verdict of a model trained with one seed: no spread to judge a difference by.
+ONE_SEED = "can't tell (1 seed)"
+
+
 def _at(values: Sequence[float | None], i: int) -> float | None:
     return values[i] if i < len(values) else None
 
@@ -44,18 +48,19 @@ def verdict(differences: Sequence[float]) -> str:
 
     ``"yes"`` when ``mean + std < 0`` (better by more than the spread over seeds), ``"no
     (worse)"`` when ``mean - std > 0``, ``"no (tie)"`` otherwise (within the spread, or equal);
-    ``std`` is the sample standard deviation over seeds, 0 for one seed (then the verdict has no
-    spread to go by, and says so). ``"-"`` without numbers.
+    ``std`` is the sample standard deviation over seeds. One seed has no spread to go by:
+    ``"can't tell (1 seed)"`` whatever its sign (its Δ is in the table). ``"-"`` without numbers.
     """
     if not differences:
         return "-"
+    if len(differences) == 1:
+        return ONE_SEED
     m, sd = statistics.fmean(differences), _std(differences)
-    one = " (1 seed)" if len(differences) == 1 else ""
     if m + sd < 0:
-        return "yes" + one
+        return "yes"
     if m - sd > 0:
-        return "no (worse)" + one
-    return "no (tie)" + one
+        return "no (worse)"
+    return "no (tie)"
 
 
 @dataclass(frozen=True)

@@ -59,8 +59,8 @@ LEGEND = ("val: the best epoch's loss on the validation episodes (which chose th
           "the best constant fitted on the training split (the normalised sum of the training "
           "labels, the constant that maximises the mean cosine on the training windows) and "
           "straight ahead. beats constant?: yes when mean + std < 0, no (worse) when mean - "
-          "std > 0, no (tie) otherwise, taken on the split in brackets (test when every seed has "
-          "one). A model that does not beat a constant has not shown that it uses its images.")
+          "std > 0, no (tie) otherwise (can't tell with 1 seed: no spread), taken on the split in "
+          "brackets (test when every seed has one). A model that does not beat a constant has not shown that it uses its images.")
 
 
 @dataclass
