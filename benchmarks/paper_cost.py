@@ -15,7 +15,7 @@ printed as a ratio against its 64 px twin):
 
 The projection counts the preset's work from its plan (the datasets, runs and evaluations that
 ``causalnav reproduce`` would make): episodes x records x expert cost; training batches per epoch
-from the records (window and stride of the preset, 60% of episodes in the training split) plus
+from the records (window and stride of the preset; the default split fractions of collection) plus
 validation windows at a third of a training step; closed-loop trials (the weather-blind baselines
 fly once per task, as ``evaluate`` does) x records per episode x step cost, taking a trial as
 long as the expert's episode (failed flights end sooner: an upper bound). Sim work is divided by
@@ -61,22 +61,28 @@ def train_cost(model: str, size: int, repeats: int) -> float:
 
 def project(preset: Any, per: dict[str, Any], out: Path) -> dict[str, float]:
     """Seconds per stage of ``preset`` from the per-item costs ``per``."""
+    from causalnav.data.collect import CollectConfig
+    from causalnav.data.windows import window_starts
     from causalnav.evaluation.cells import resolve_cells
     from causalnav.evaluation.evaluate import flown_as
     from causalnav.reproduce.pipeline import TRAINED_ON, Plan
+    from causalnav.training import TrainConfig
 
     plan = Plan.of(preset, out)
     d, t, e = preset.data, preset.train, preset.evaluate
     rec = per["records_per_episode"]
+    splits = CollectConfig()  # the preset collects with the default split fractions
+    train_share = 1.0 - splits.val_fraction - splits.test_fraction
+    val_stride = TrainConfig(data=str(out), window=t.window, stride=t.stride).val_stride
+    assert val_stride is not None
     collect_s = sum(d.episodes * rec[ds.task] * per["expert_s_per_record"]
                     * per["attempts_per_episode"] for ds in plan.datasets) / d.workers
     train_s = 0.0
     for run in plan.runs:
-        length = rec[run.dataset.task]
-        per_episode = max(0, int((length - t.window) // t.stride) + 1)
-        val_per_episode = max(0, int((length - t.window) // min(t.window, 8)) + 1)
-        batches = 0.6 * d.episodes * per_episode / t.batch_size
-        val_batches = 0.2 * d.episodes * val_per_episode / t.batch_size
+        length = round(rec[run.dataset.task])
+        batches = train_share * d.episodes * len(window_starts(length, t.window, t.stride)) / t.batch_size
+        val_batches = (splits.val_fraction * d.episodes * len(window_starts(length, t.window, val_stride))
+                       / t.batch_size)
         train_s += t.epochs * (batches + VAL_COST * val_batches) * per["train_s_per_batch"][run.model]
     flights: set[tuple[str, ...]] = set()
     for config in plan.evaluations():
@@ -85,16 +91,14 @@ def project(preset: Any, per: dict[str, Any], out: Path) -> dict[str, float]:
                 protocol, flown = flown_as(pilot, config.protocol, cell)
                 flights.add((pilot, protocol, config.world, flown.name, flown.task,
                              str(config.intervention)))
-    trials = 0.0
     steps = 0.0
     for *_, task, _ in flights:
         task = TRAINED_ON.get(task, task)
-        trials += e.trials
         steps += e.trials * rec.get(task, statistics.mean(rec.values()))
     evaluate_s = steps * per["closed_loop_s_per_step"] / e.workers
     return {"collect_s": collect_s, "train_s": train_s, "evaluate_s": evaluate_s,
             "episodes": float(d.episodes * len(plan.datasets)), "runs": float(len(plan.runs)),
-            "trials": trials, "flights": float(len(flights))}
+            "trials": float(e.trials * len(flights)), "flights": float(len(flights))}
 
 
 def main(argv: list[str] | None = None) -> int:

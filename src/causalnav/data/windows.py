@@ -29,6 +29,12 @@ log = logging.getLogger(__name__)
 DEFAULT_WINDOW = 64
 
 
+def window_starts(length: int, window: int, stride: int) -> range:
+    """Start records of the windows cut from an episode of ``length`` records: a window of
+    ``window`` steps needs ``window + 1`` records (its last label looks one record ahead)."""
+    return range(0, length - window, stride)
+
+
 class WindowDataset(TorchDataset[tuple[torch.Tensor, torch.Tensor]]):
     """Windows of one split of a dataset folder, as a ``torch.utils.data.Dataset``.
 
@@ -92,7 +98,7 @@ class WindowDataset(TorchDataset[tuple[torch.Tensor, torch.Tensor]]):
                 still.append(slot)
                 continue
             self._labels[slot] = labels
-            starts += [(slot, s) for s in range(0, length - window, stride)]
+            starts += [(slot, s) for s in window_starts(length, window, stride)]
         if short or still:
             log.info("%s split %s: left out %d episodes shorter than %d records, %d that never "
                      "move", self.dataset.root, split, len(short), window + 1, len(still))
