@@ -1,7 +1,10 @@
-"""Simulator throughput: env.step against a bare MuJoCo render of the same world, merged vs per-geom
-visuals, the lidar sweep + voxel-map insert, render at 256 px, and the memory of one env.
+"""Simulator throughput: env.step with view-frustum culling against the unculled env (64 and 128
+px), whether culled frames are bit-identical, env.step against a bare MuJoCo render of the same
+world, merged vs per-geom visuals, the lidar sweep + voxel-map insert, render at 256 px, and the
+memory of one env.
 
     python benchmarks/sim_throughput.py [--seed 0] [--seconds 2] [--weather Fog-v0] [--json]
+    python benchmarks/sim_throughput.py --tiles 10,20,35,70   # culled render time against tile size
 
 Every figure is measured in this run; the ratios compare measurements taken alternately (rounds of
 each, median of the rounds), so a busy machine slows both sides alike. With ``--json`` the output
@@ -22,8 +25,10 @@ import numpy as np
 
 import causalnav  # noqa: F401  (headless GL before mujoco)
 from causalnav.sim.camera import CameraRenderer
+from causalnav.sim.registry import DEFAULT_ENV_IDS
 
-TARGETS = {"env_step_vs_bare_render": 0.6, "merged_vs_per_geom": 2.0, "lidar_sweeps_per_s": 50.0, "env_rss_mb": 500.0}
+TARGETS = {"env_step_culled_vs_unculled_64": 2.5, "env_step_culled_vs_unculled_128": 2.5,
+           "culled_frames_identical": 1.0, "env_step_vs_bare_render": 0.6, "merged_vs_per_geom": 2.0, "lidar_sweeps_per_s": 50.0, "env_rss_mb": 500.0}
 
 
 def rate(fn: Callable[[], object], seconds: float) -> float:
@@ -72,6 +77,78 @@ class Hover:
             self.env.reset(seed=self.seed)
 
 
+def random_states(env: gym.Env, n: int, seed: int) -> list[tuple[np.ndarray, float]]:
+    """`n` free start positions (3,) with headings in the env's current world."""
+    rng = np.random.default_rng(seed)
+    world = env.unwrapped.world  # type: ignore[attr-defined]
+    return [(world.sample_free_position(rng), float(rng.uniform(-np.pi, np.pi))) for _ in range(n)]
+
+
+def pose(env: gym.Env, position: np.ndarray, yaw: float) -> None:
+    """Put the drone of `env` at `position` facing `yaw` and recompute the kinematics."""
+    import mujoco
+
+    from causalnav.geometry import yaw_quaternion
+
+    u = env.unwrapped
+    u.data.qpos[:3] = position  # type: ignore[attr-defined]
+    u.data.qpos[3:7] = yaw_quaternion(yaw)  # type: ignore[attr-defined]
+    mujoco.mj_forward(u.model, u.data)  # type: ignore[attr-defined]
+
+
+def frames_identical(world: str, sizes: tuple[int, ...], states: int, seed: int) -> tuple[int, int]:
+    """(states whose culled and unculled RGB + depth + segmentation agree bit for bit, states
+    compared) over `states` random states of 3 world seeds per image size."""
+    same = total = 0
+    for size in sizes:
+        culled = gym.make(DEFAULT_ENV_IDS[world], image_size=size, cull=True)
+        plain = gym.make(DEFAULT_ENV_IDS[world], image_size=size, cull=False)
+        for w in range(3):
+            for env in (culled, plain):
+                env.reset(seed=seed, options={"world_seed": seed + w})
+            for position, yaw in random_states(plain, states // 3, seed + 17 * w):
+                a, b = [], []
+                for env, out in ((culled, a), (plain, b)):
+                    pose(env, position, yaw)
+                    out.append(env.unwrapped.render_frame(segmentation=True))  # type: ignore[attr-defined]
+                fa, fb = a[0], b[0]
+                same += bool(np.array_equal(fa.rgb, fb.rgb) and np.array_equal(fa.depth, fb.depth)
+                             and np.array_equal(fa.seg, fb.seg))
+                total += 1
+        culled.close()
+        plain.close()
+    return same, total
+
+
+def culling_rates(world: str, size: int, seconds: float, rounds: int, seed: int,
+                  weather: str) -> dict[str, float]:
+    """env.step rates (hovering, turning) of the culled -v1 env, the same env unculled, and the
+    whole-map -v0 env, measured alternately."""
+    v0 = {"forest": "causalnav/Forest-v0", "neighborhood": "causalnav/Neighborhood-v0"}[world]
+    envs = {"culled": gym.make(DEFAULT_ENV_IDS[world], weather=weather, image_size=size, cull=True),
+            "unculled": gym.make(DEFAULT_ENV_IDS[world], weather=weather, image_size=size, cull=False),
+            "v0": gym.make(v0, weather=weather, image_size=size, cull=False)}
+    steps = {k: Hover(e, seed) for k, e in envs.items()}
+    out = alternate(steps, seconds, rounds)
+    for e in envs.values():
+        e.close()
+    return out
+
+
+def tile_sweep(world: str, tiles: list[float], size: int, seconds: float, rounds: int, seed: int) -> None:
+    """Print env.step rates of the culled and unculled env for each tile size (and whole-map)."""
+    print(f"tile size sweep, {world}, {size} px, hovering at seed {seed} (steps/s, alternating rounds)")
+    for tile in tiles:
+        envs = {c: gym.make(DEFAULT_ENV_IDS[world], image_size=size, cull=c == "culled",
+                            world_kwargs={"tile_size": tile}) for c in ("culled", "unculled")}
+        r = alternate({k: Hover(e, seed) for k, e in envs.items()}, seconds, rounds)
+        geoms = int((envs["culled"].unwrapped.model.geom_group == 1).sum())  # type: ignore[attr-defined]
+        print(f"  tile {tile:6.1f} m  {geoms:4d} visual geoms  culled {r['culled']:7.1f}  unculled "
+              f"{r['unculled']:7.1f}  ratio {r['culled'] / r['unculled']:.2f}")
+        for e in envs.values():
+            e.close()
+
+
 def physics_rates(model: object, data: object, handles: object, seconds: float) -> dict[int, tuple[float, float]]:
     """Per physics rate: (control steps/s of controller + physics alone, |v - 1 m/s| at 1 s after a step command)."""
     import mujoco
@@ -116,10 +193,21 @@ def main() -> None:
     parser.add_argument("--weather", default="Fog-v0", help="weather applied in the env.step figure")
     parser.add_argument("--seconds", type=float, default=2.0, help="measuring time per figure")
     parser.add_argument("--rounds", type=int, default=8, help="interleaved rounds per figure (median)")
+    parser.add_argument("--states", type=int, default=60, help="random states per image size in the frame check")
+    parser.add_argument("--tiles", default=None, help="comma-separated tile sizes (m): only run the tile sweep")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     import mujoco  # after causalnav, which selects the headless GL backend
 
+    if args.tiles:
+        for size in (64, 128):
+            tile_sweep(args.world, [float(t) for t in args.tiles.split(",")], size, args.seconds, args.rounds,
+                       args.seed)
+        return
+    cull = {size: culling_rates(args.world, size, 2 * args.seconds, args.rounds, args.seed, args.weather)
+            for size in (64, 128)}
+    same = [frames_identical(w, (32, 64, 128), args.states, args.seed) for w in ("forest", "neighborhood")]
+    identical = sum(s for s, _ in same) / sum(n for _, n in same)
     env_id = {"forest": "causalnav/Forest-v0", "neighborhood": "causalnav/Neighborhood-v0"}[args.world]
     env = gym.make(env_id, weather=args.weather, image_size=128)
     step = Hover(env, args.seed)
@@ -192,6 +280,13 @@ def main() -> None:
     env.close()
 
     results = {
+        **{f"env_steps_per_s_culled_{n}": cull[n]["culled"] for n in cull},
+        **{f"env_steps_per_s_unculled_{n}": cull[n]["unculled"] for n in cull},
+        **{f"env_steps_per_s_v0_{n}": cull[n]["v0"] for n in cull},
+        **{f"env_step_culled_vs_unculled_{n}": cull[n]["culled"] / cull[n]["unculled"] for n in cull},
+        **{f"env_step_culled_vs_v0_{n}": cull[n]["culled"] / cull[n]["v0"] for n in cull},
+        "culled_frames_identical": identical,
+        "culled_frames_compared": sum(n for _, n in same),
         "env_steps_per_s_128": fig["env"],
         "bare_render_fps_128": fig["bare"],
         "env_step_vs_bare_render": fig["env"] / fig["bare"],
@@ -214,6 +309,12 @@ def main() -> None:
         "geoms_per_geom": n_geom[1],
     }
     rows = [
+        *((f"env.step {n} px, {DEFAULT_ENV_IDS[args.world]} culled / unculled / -v0 whole-map",
+           f"{c['culled']:.1f} / {c['unculled']:.1f} / {c['v0']:.1f} steps/s") for n, c in cull.items()),
+        *((f"  culled / unculled at {n} px", f"{c['culled'] / c['unculled']:.2f} (target >= 2.5); "
+           f"culled / -v0 {c['culled'] / c['v0']:.2f}") for n, c in cull.items()),
+        ("culled frames bit-identical (RGB, depth, seg; 32/64/128 px, both worlds)",
+         f"{identical:.3f} of {results['culled_frames_compared']} states (target 1.0)"),
         ("env.step 128 px (physics + RGB/depth + " + args.weather + ")", f"{results['env_steps_per_s_128']:.1f} steps/s"),
         ("bare MuJoCo render 128 px RGB (mujoco.Renderer), same world", f"{results['bare_render_fps_128']:.1f} fps"),
         ("  env.step / bare render", f"{results['env_step_vs_bare_render']:.2f} (target >= 0.6)"),

@@ -92,7 +92,8 @@ class Rerenderer:
             if key[0] not in gym.registry:
                 raise DataError(f"{self.dataset.root} episode {slot} was recorded in env "
                                 f"{key[0]!r}, which this causalnav does not register")
-            self._envs[key] = gym.make(key[0], image_size=key[1])
+            self._envs[key] = gym.make(key[0], image_size=key[1],
+                                       **recorded_world_kwargs(attrs, f"{self.dataset.root} episode {slot}"))
         env = self._envs[key]
         if self._current.get(key) != slot:
             options = None if attrs["world_seed"] is None else {"world_seed": int(attrs["world_seed"])}
@@ -118,6 +119,29 @@ class Rerenderer:
             frame = env.render_frame(segmentation=True)
             rgb[k], depth[k], mask[k] = frame.rgb, frame.depth, frame.seg == target
         return RenderedFrames(records=records, rgb=rgb, depth=depth, target_mask=mask)
+
+
+def recorded_world_kwargs(attrs: dict[str, Any], where: str) -> dict[str, Any]:
+    """``{"world_kwargs": ...}`` for ``gym.make(attrs["env_id"], ...)``: the recorded world's
+    size, density, texture size and tile size, so the episode's world is rebuilt as it was
+    recorded (datasets from before tiles have no ``tile_size``: whole-map meshes, the ``-v0``
+    worlds). ``DataError`` naming both when the recorded tiles do not fit the recorded env id's
+    world version (``-v0`` merges over the whole map, ``-v1`` per tile)."""
+    from causalnav.sim.registry import WORLD_TILES
+
+    world = attrs.get("world")
+    env_id = str(attrs.get("env_id"))
+    if not isinstance(world, dict) or env_id not in WORLD_TILES:
+        return {}
+    kwargs = {k: v for k, v in world.items() if k not in ("kind", "seed")}
+    tile = kwargs.get("tile_size")
+    if (tile is None) != (WORLD_TILES[env_id] is None):
+        fitting = [e for e, t in WORLD_TILES.items() if (t is None) == (tile is None)]
+        raise DataError(f"{where} was recorded with world tile_size={tile!r}, which is not the world "
+                        f"version of its env id {env_id!r} (tile_size={WORLD_TILES[env_id]!r}); "
+                        f"tile_size={tile!r} is rendered by {', '.join(fitting)}: the dataset's "
+                        "attributes were changed by hand, or it was written by another causalnav")
+    return {"world_kwargs": kwargs}
 
 
 def weathered(frames: RenderedFrames, weather: Weather, episode_seed: int) -> NDArray[np.uint8]:

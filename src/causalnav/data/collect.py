@@ -41,9 +41,9 @@ LEGACY_DEFAULT_PILOT = "causalnav.expert.pilot:fly_expert_episode"
 
 
 def _env_id(world: str) -> str:
-    from causalnav.sim.registry import ENV_WORLDS
+    from causalnav.sim.registry import DEFAULT_ENV_IDS, ENV_WORLDS
 
-    by_world = {w: env_id for env_id, w in ENV_WORLDS.items()}
+    by_world = DEFAULT_ENV_IDS
     if world in by_world:
         return by_world[world]
     if world in ENV_WORLDS:

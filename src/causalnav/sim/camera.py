@@ -3,7 +3,9 @@
 `CameraRenderer` owns an offscreen OpenGL context (EGL/OSMesa, chosen by ``MUJOCO_GL``), a
 `mujoco.MjrContext` and a `mujoco.MjvScene`, and reuses its buffers between frames. Geom groups 3
 (hidden primitives) and 4 (drone collision box) are not drawn; anti-aliasing and shadows are off, so
-the same state gives the same frame, bit for bit.
+the same state gives the same frame, bit for bit. With ``cull=True`` (the default) each frame leaves
+out the static visuals that lie wholly outside the view (`causalnav.sim.culling`), which changes no
+pixel of RGB, depth or segmentation.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from mujoco.gl_context import GLContext  # type: ignore[attr-defined]
 from causalnav.errors import ConfigError
 from causalnav.geometry import camera_intrinsics, project
 from causalnav.sim.contract import Frame, check_image_size
+from causalnav.sim.culling import CULLED_GROUP, FrustumCuller
 
 __all__ = ["CameraRenderer", "Frame", "validate_image_size"]
 
@@ -35,9 +38,12 @@ class CameraRenderer:
         size: image side in px (positive, even).
         camera_id: id of the fixed camera to render.
         hidden_groups: geom groups not drawn.
+        cull: leave out of each frame the static visuals outside the camera's view (same pixels,
+            less work); False draws every geom (the reference the tests and benchmarks compare with).
     """
 
-    def __init__(self, model: mujoco.MjModel, size: int, camera_id: int, hidden_groups: tuple[int, ...] = (3, 4)) -> None:
+    def __init__(self, model: mujoco.MjModel, size: int, camera_id: int, hidden_groups: tuple[int, ...] = (3, 4),
+                 cull: bool = True) -> None:
         self.size = validate_image_size(size)
         if model.vis.global_.offwidth < size or model.vis.global_.offheight < size:
             raise ConfigError(
@@ -50,7 +56,7 @@ class CameraRenderer:
         self.camera.fixedcamid = camera_id
         self.camera_id = int(camera_id)  #: MuJoCo id of the camera this renderer draws from
         self.option = mujoco.MjvOption()
-        for group in hidden_groups:
+        for group in (*hidden_groups, CULLED_GROUP):
             self.option.geomgroup[group] = 0
         self._gl: GLContext | None = GLContext(size, size)
         self._gl.make_current()
@@ -68,6 +74,7 @@ class CameraRenderer:
         self._depth_c = 0.5 * (far + near) / (far - near) - 0.5
         self._depth_dc = far * near / (far - near)
         self.near, self.far = near, far
+        self.culler: FrustumCuller | None = FrustumCuller(model, camera_id, near) if cull else None
 
     @property
     def closed(self) -> bool:
@@ -78,12 +85,19 @@ class CameraRenderer:
         if self._ctx is None or self._gl is None:
             raise RuntimeError("CameraRenderer used after close()")
         self._gl.make_current()
-        mujoco.mjv_updateScene(self.model, data, self.option, None, self.camera, mujoco.mjtCatBit.mjCAT_ALL, self._scene)
+        if self.culler is not None and len(self.culler):
+            with self.culler.hide_outside(*self.pose(data)):
+                self._update_scene(data)
+        else:
+            self._update_scene(data)
         flags = self._scene.flags
         flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
         flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = int(segmentation)
         flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = int(segmentation)
         mujoco.mjr_render(self._rect, self._scene, self._ctx)
+
+    def _update_scene(self, data: mujoco.MjData) -> None:
+        mujoco.mjv_updateScene(self.model, data, self.option, None, self.camera, mujoco.mjtCatBit.mjCAT_ALL, self._scene)
 
     def render(self, data: mujoco.MjData, segmentation: bool = False) -> Frame:
         """Render the camera for the state in `data` (after `mj_forward`/`mj_step`).

@@ -58,7 +58,10 @@ class CausalNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         task: None for free flight, a registered task name, or a `Task` object.
         drone, lidar, markers: configs of the drone, the lidar and the marker set.
         world_kwargs: extra `WorldSpec` fields (size, density, texture_size).
-        merged: build static visuals merged into one mesh per material (False: one geom per object).
+        merged: build static visuals merged into one mesh per material (and tile, when
+            ``world_kwargs["tile_size"]`` is set; False: one geom per object).
+        cull: leave out of each frame the static visuals outside the camera's view (the same
+            pixels, bit for bit, for less work); False draws every geom (the reference).
         start_height: (low, high) start altitude range in m.
         start_clearance: free radius around the start position in m.
         render_mode: None or "rgb_array" (`render()` returns the clear camera image).
@@ -69,7 +72,7 @@ class CausalNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     def __init__(self, world: str = "forest", image_size: int = 128, task: str | Task | None = None,
                  drone: DroneConfig | None = None, lidar: LidarConfig | None = None,
                  markers: MarkerConfig | None = None, world_kwargs: dict[str, Any] | None = None,
-                 merged: bool = True, start_height: tuple[float, float] = (1.5, 3.0),
+                 merged: bool = True, cull: bool = True, start_height: tuple[float, float] = (1.5, 3.0),
                  start_clearance: float = 1.5, render_mode: str | None = None) -> None:
         from causalnav.worlds import WORLD_KINDS, WorldSpec
 
@@ -87,6 +90,7 @@ class CausalNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self.world_kwargs = dict(world_kwargs or {})
         WorldSpec(kind=world, seed=0, **self.world_kwargs)  # validate the fields now
         self.merged = bool(merged)
+        self.cull = bool(cull)
         lo, hi = (float(v) for v in start_height)
         if not 0.3 <= lo <= hi:
             raise ConfigError(f"start_height={start_height!r} must be (low, high) m with 0.3 <= low <= high")
@@ -145,7 +149,7 @@ class CausalNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self.world, self._scene, self.world_seed = world, scene, world_seed
         self.model = scene.model
         self.data = mujoco.MjData(scene.model)
-        self._camera = CameraRenderer(scene.model, self.image_size, scene.drone.camera_id)
+        self._camera = CameraRenderer(scene.model, self.image_size, scene.drone.camera_id, cull=self.cull)
         self._lidar = Lidar(scene.model, self.lidar_config, scene.drone.body_id)
         self.markers = Markers(scene.model, self.marker_config)
         self.controller = VelocityController(self.drone_config, scene.drone)

@@ -17,11 +17,32 @@ import gymnasium as gym
 CONTROL_RATE_HZ = 20
 #: Episode length of the registered envs: 30 s (the authors' configs) = 600 control steps.
 MAX_EPISODE_STEPS = 30 * CONTROL_RATE_HZ
+#: Side of the tiles the ``-v1`` worlds merge their static visuals in, m. Chosen by
+#: ``benchmarks/sim_throughput.py --tiles`` (render time of culled frames against tile size).
+TILE_SIZE = 20.0
 #: Registered env id -> world kind.
 ENV_WORLDS: dict[str, str] = {
     "causalnav/Forest-v0": "forest",
     "causalnav/Neighborhood-v0": "neighborhood",
+    "causalnav/Forest-v1": "forest",
+    "causalnav/Neighborhood-v1": "neighborhood",
     "causalnav/AirSim-v0": "airsim",
+}
+#: The tile size each procedural world version builds its visuals with: ``-v0`` merges each
+#: material over the whole map (every dataset recorded before tiles re-renders in it bit for
+#: bit), ``-v1`` per material and tile of :data:`TILE_SIZE` m (the same world, obstacles and
+#: lidar; a few pixels per frame differ, so it has its own id).
+WORLD_TILES: dict[str, float | None] = {
+    "causalnav/Forest-v0": None,
+    "causalnav/Neighborhood-v0": None,
+    "causalnav/Forest-v1": TILE_SIZE,
+    "causalnav/Neighborhood-v1": TILE_SIZE,
+}
+#: The env id a world name stands for on the command line: the newest version of each world.
+DEFAULT_ENV_IDS: dict[str, str] = {
+    "forest": "causalnav/Forest-v1",
+    "neighborhood": "causalnav/Neighborhood-v1",
+    "airsim": "causalnav/AirSim-v0",
 }
 ENV_IDS: tuple[str, ...] = tuple(ENV_WORLDS)
 #: Envs backed by one external simulator: one episode at a time (one worker).
@@ -51,14 +72,41 @@ def make_env(world: str, weather: Any = "Clear-v0", intensity: float = 1.0, **kw
     return WeatherWrapper(env, weather_obj)
 
 
+def make_world_version(env_id: str, **kwargs: Any) -> gym.Env:
+    """The env of a procedural world version (``causalnav/Forest-v1``, ...): `make_env` with the
+    version's tile size in ``world_kwargs``. A ``tile_size`` given in ``world_kwargs`` must fit the
+    version: None (whole-map meshes) is ``-v0``, a size in metres is ``-v1``."""
+    from causalnav.errors import ConfigError
+
+    tile = WORLD_TILES[env_id]
+    world_kwargs = dict(kwargs.pop("world_kwargs", None) or {})
+    asked = world_kwargs.get("tile_size", tile)
+    if (asked is None) != (tile is None):
+        versions = [e for e, t in WORLD_TILES.items() if ENV_WORLDS[e] == ENV_WORLDS[env_id] and (t is None) == (asked is None)]
+        raise ConfigError(f"{env_id} builds its visuals with tile_size={tile!r}, not {asked!r}; "
+                          f"for tile_size={asked!r} use {', '.join(versions)}")
+    world_kwargs["tile_size"] = asked
+    return make_env(ENV_WORLDS[env_id], world_kwargs=world_kwargs, **kwargs)
+
+
 def make_forest(**kwargs: Any) -> gym.Env:
-    """Entry point of ``causalnav/Forest-v0``."""
-    return make_env("forest", **kwargs)
+    """Entry point of ``causalnav/Forest-v0`` (visuals merged over the whole map)."""
+    return make_world_version("causalnav/Forest-v0", **kwargs)
 
 
 def make_neighborhood(**kwargs: Any) -> gym.Env:
-    """Entry point of ``causalnav/Neighborhood-v0``."""
-    return make_env("neighborhood", **kwargs)
+    """Entry point of ``causalnav/Neighborhood-v0`` (visuals merged over the whole map)."""
+    return make_world_version("causalnav/Neighborhood-v0", **kwargs)
+
+
+def make_forest_v1(**kwargs: Any) -> gym.Env:
+    """Entry point of ``causalnav/Forest-v1`` (visuals merged per tile, culled per frame)."""
+    return make_world_version("causalnav/Forest-v1", **kwargs)
+
+
+def make_neighborhood_v1(**kwargs: Any) -> gym.Env:
+    """Entry point of ``causalnav/Neighborhood-v1`` (visuals merged per tile, culled per frame)."""
+    return make_world_version("causalnav/Neighborhood-v1", **kwargs)
 
 
 def make_airsim(weather: Any = "Clear-v0", intensity: float = 1.0, image_size: int = 128, task: Any = None,
@@ -100,8 +148,17 @@ def make_airsim(weather: Any = "Clear-v0", intensity: float = 1.0, image_size: i
 
 
 def register_envs() -> None:
-    """Register the causalnav ids with gymnasium (idempotent)."""
+    """Register the causalnav ids with gymnasium (idempotent).
+
+    ``-v0`` worlds stay first-class (every dataset recorded before tiles re-renders in them), so
+    gymnasium's "out of date, consider v1" warning for them is silenced.
+    """
+    import warnings
+
+    warnings.filterwarnings("ignore", message=r".*The environment causalnav/\w+-v0 is out of date")
     for env_id, entry in (("causalnav/Forest-v0", "make_forest"), ("causalnav/Neighborhood-v0", "make_neighborhood"),
+                          ("causalnav/Forest-v1", "make_forest_v1"),
+                          ("causalnav/Neighborhood-v1", "make_neighborhood_v1"),
                           ("causalnav/AirSim-v0", "make_airsim")):
         if env_id not in gym.registry:
             gym.register(id=env_id, entry_point=f"causalnav.sim.registry:{entry}",

@@ -31,6 +31,14 @@ class WorldSpec:
         density: multiplier on the number of obstacles per square metre, in ``(0, 3]``
             (1 = the default look; lower for easier flights).
         texture_size: side of every procedural texture in pixels (64, 128, 256 or 512).
+        tile_size: side in metres of the square tiles the static visuals are merged in (one mesh
+            per material per tile, so the camera can leave out tiles it does not see), in
+            ``(0, size]``; None merges each material over the whole map in one mesh (the
+            ``-v0`` worlds). It changes how the visuals are cut into meshes, never the world:
+            obstacles, occupancy and lidar are the same for every tile size. Frames differ from
+            the whole-map meshes in a few pixels (MuJoCo re-centres every mesh on its own
+            inertial frame, so float32 vertices round differently): the tiled worlds carry their
+            own version id (``Forest-v1``).
     """
 
     kind: str
@@ -38,6 +46,7 @@ class WorldSpec:
     size: float = 140.0
     density: float = 1.0
     texture_size: int = 256
+    tile_size: float | None = None
 
     def __post_init__(self) -> None:
         from causalnav.worlds.registry import WORLD_KINDS
@@ -63,6 +72,13 @@ class WorldSpec:
                 f"texture_size must be one of {TEXTURE_SIZES}, got {self.texture_size!r}"
             )
         object.__setattr__(self, "texture_size", int(self.texture_size))
+        if self.tile_size is not None:
+            if not _is_number(self.tile_size) or not 0.0 < self.tile_size <= self.size:
+                raise ConfigError(
+                    f"tile_size must be a number of metres in (0, {self.size:g}] (the world size), "
+                    f"or None for one mesh per material over the whole map; got {self.tile_size!r}"
+                )
+            object.__setattr__(self, "tile_size", float(self.tile_size))
         object.__setattr__(self, "size", float(self.size))
         object.__setattr__(self, "density", float(self.density))
 

@@ -7,6 +7,7 @@ A world generator (``forest``, ``neighborhood``) returns a :class:`World`; the s
 
 from __future__ import annotations
 
+import math
 from collections import defaultdict
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -170,7 +171,8 @@ class World:
     # ------------------------------------------------------------------ into MuJoCo
     def add_to(self, mjspec: mujoco.MjSpec, merged: bool = True) -> None:
         """Add the world to ``mjspec``: textures, materials, skybox, sun, ground (group 0),
-        visual meshes (group 1; one mesh per material when ``merged``, else one per object)
+        visual meshes (group 1; when ``merged``, one mesh per material, or per material and tile
+        when ``spec.tile_size`` is set; else one per object)
         and the hidden primitives (group 3, named ``world_obstacle_<i>`` in obstacle order).
 
         Also sets ``mjspec.stat`` (centre/extent of the world) and ``mjspec.visual`` near/far
@@ -249,14 +251,30 @@ class World:
         vis.map.znear = 0.05 / extent
         vis.map.zfar = 1.5 * self.spec.size / extent
 
+    def tile_of(self, obj: SceneObject) -> tuple[int, int] | None:
+        """The ``(ix, iy)`` tile (of ``spec.tile_size`` m, counted from the map's corner) holding
+        the centre of ``obj``'s bounding box; None when the world is not tiled. A whole object
+        goes to one tile, so tiles overlap a little at their borders (their bounding boxes say
+        where they really reach)."""
+        tile = self.spec.tile_size
+        if tile is None:
+            return None
+        lo = np.min([part.verts[:, :2].min(axis=0) for _, part in obj.parts], axis=0)
+        hi = np.max([part.verts[:, :2].max(axis=0) for _, part in obj.parts], axis=0)
+        cells = np.floor((0.5 * (lo + hi) + self.spec.size / 2.0) / tile).astype(int)
+        last = max(int(math.ceil(self.spec.size / tile)) - 1, 0)
+        ix, iy = (min(max(int(c), 0), last) for c in cells)
+        return ix, iy
+
     def _add_visuals(self, mjspec: mujoco.MjSpec, merged: bool) -> set[str]:
-        groups: dict[str, list[MeshPart]] = defaultdict(list)
+        groups: dict[tuple[str, tuple[int, int] | None], list[MeshPart]] = defaultdict(list)
         if merged:
             for obj in self.objects:
+                tile = self.tile_of(obj)
                 for mat, part in obj.parts:
-                    groups[mat].append(part)
-            meshes = [(f"{PREFIX}mesh_{mat}", mat, merge_parts(parts))
-                      for mat, parts in sorted(groups.items())]
+                    groups[(mat, tile)].append(part)
+            meshes = [(_mesh_name(mat, tile), mat, merge_parts(parts))
+                      for (mat, tile), parts in sorted(groups.items(), key=lambda kv: (kv[0][0], kv[0][1] or (-1, -1)))]
         else:
             meshes = [
                 (f"{PREFIX}mesh_{i}_{k}", mat, part)
@@ -281,6 +299,11 @@ class World:
                 conaffinity=1,
                 rgba=[1.0, 0.0, 1.0, 0.4],
             )
+
+
+def _mesh_name(material: str, tile: tuple[int, int] | None) -> str:
+    """``world_mesh_<material>`` (whole map) or ``world_mesh_<material>_<ix>_<iy>`` (one tile)."""
+    return f"{PREFIX}mesh_{material}" if tile is None else f"{PREFIX}mesh_{material}_{tile[0]}_{tile[1]}"
 
 
 def _add_mesh_geom(mjspec: mujoco.MjSpec, name: str, material: str, part: MeshPart) -> None:
