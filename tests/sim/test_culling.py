@@ -93,7 +93,7 @@ def test_culled_and_unculled_frames_are_bit_identical_under_every_weather(size: 
 
 
 def test_culling_restores_the_geom_groups_and_leaves_out_tiles_behind_the_camera(pair) -> None:
-    world, culled, _ = pair
+    _, culled, _ = pair
     u = culled.unwrapped
     cam = u.camera
     ids = cam.culler.geom_ids
@@ -168,9 +168,9 @@ def test_bad_tile_sizes_are_refused_with_the_allowed_range(tile: object) -> None
 
 
 def test_world_versions_refuse_a_tile_size_of_the_other_version() -> None:
-    with pytest.raises(ConfigError, match="Forest-v0 builds its visuals with tile_size=None.*use causalnav/Forest-v1"):
+    with pytest.raises(ConfigError, match=r"Forest-v0 builds its visuals with tile_size=None.*use causalnav/Forest-v1"):
         gym.make("causalnav/Forest-v0", world_kwargs={"tile_size": 10.0})
-    with pytest.raises(ConfigError, match="Neighborhood-v1.*use causalnav/Neighborhood-v0"):
+    with pytest.raises(ConfigError, match=r"Neighborhood-v1.*use causalnav/Neighborhood-v0"):
         gym.make("causalnav/Neighborhood-v1", world_kwargs={"tile_size": None})
     env = gym.make("causalnav/Forest-v1", image_size=32, world_kwargs={"tile_size": 35.0})
     env.reset(seed=0)

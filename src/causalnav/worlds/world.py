@@ -262,7 +262,7 @@ class World:
         lo = np.min([part.verts[:, :2].min(axis=0) for _, part in obj.parts], axis=0)
         hi = np.max([part.verts[:, :2].max(axis=0) for _, part in obj.parts], axis=0)
         cells = np.floor((0.5 * (lo + hi) + self.spec.size / 2.0) / tile).astype(int)
-        last = max(int(math.ceil(self.spec.size / tile)) - 1, 0)
+        last = max(math.ceil(self.spec.size / tile) - 1, 0)
         ix, iy = (min(max(int(c), 0), last) for c in cells)
         return ix, iy
 
