@@ -5,11 +5,15 @@
     python benchmarks/closed_loop.py --quick    # fewer steps and episodes
 
 Figures:
-- ``closed_loop_steps_per_s``: one process, 128 px, fog, an ``ncp`` policy (the paper's sizes,
-  untrained weights: the speed does not depend on them) choosing every action through the
-  rollout loop's pilot (frame -> policy step -> action -> env.step);
-- ``env_steps_per_s``: the baseline, ``env.step`` with a constant action on the same world,
-  start and weather, in the same run; ``closed_loop_vs_env_step`` is their ratio;
+- ``closed_loop_steps_per_s``: one process, 64 px (``--size``), fog, an ``ncp`` policy (the
+  paper's sizes, untrained weights: the speed does not depend on them) choosing every action
+  through the rollout loop's pilot (frame -> policy step -> action -> env.step) on the default
+  world (``causalnav/Forest-v1``: tiled visuals, culled per frame);
+- ``env_steps_per_s``: ``env.step`` alone with a constant action on the same env, world, start
+  and weather, in the same run; ``closed_loop_vs_env_step`` is their ratio;
+- ``unculled_env_steps_per_s``: the baseline of the culling, ``env.step`` alone on the same
+  world with ``cull=False``; ``closed_loop_vs_unculled_env`` = the policy flying the culled env
+  against it (target >= 2.2);
 - ``episodes_per_min_2w``: a whole ``evaluate`` of the same policy on static fog with 2 worker
   processes (worlds built, trials flown, records written), and ``episodes_per_min_1w``.
 """
@@ -28,7 +32,8 @@ import numpy as np
 
 import causalnav  # noqa: F401  (headless GL before mujoco)
 
-SIZE, WEATHER = 128, "Fog-v0"
+SIZE, WEATHER = 64, "Fog-v0"
+ENV_ID = "causalnav/Forest-v1"
 
 
 def flight_spec(size: int = SIZE) -> Any:
@@ -39,7 +44,8 @@ def flight_spec(size: int = SIZE) -> Any:
 
 
 def steps_per_s(steps: int, repeats: int, size: int = SIZE, model: str = "ncp") -> dict[str, float]:
-    """Median steps/s of the policy loop and of the bare env loop, interleaved."""
+    """Median steps/s of the policy loop, the bare env loop and the bare unculled env loop,
+    interleaved."""
     import gymnasium as gym
     import torch
 
@@ -49,33 +55,44 @@ def steps_per_s(steps: int, repeats: int, size: int = SIZE, model: str = "ncp") 
     torch.set_num_threads(1)
     torch.manual_seed(0)
     pilot = PolicyPilot(build_model(model, size), flight_spec(size), "paper", name=model)
-    env = gym.make("causalnav/Forest-v0", image_size=size, weather=WEATHER, task="static",
-                   max_episode_steps=10**6)
+    envs = [gym.make(ENV_ID, image_size=size, weather=WEATHER, task="static", max_episode_steps=10**6, cull=c)
+            for c in (True, False)]
+    env, unculled = envs
     obs, info = env.reset(seed=3)
+    unculled.reset(seed=3)
     start = {k: v.copy() for k, v in env.unwrapped.sim_state().items()}
     hover = np.array([0.0, 0.0, 0.0, info["yaw"]], dtype=np.float32)
-    loops, bare = [], []
+    loops, bare, plain = [], [], []
+
+    def restart(e: Any) -> None:
+        e.unwrapped.restore_sim_state(start)
+        e.unwrapped.collided = False
+
+    def bare_rate(e: Any) -> float:
+        restart(e)
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            e.step(hover)
+        return steps / (time.perf_counter() - t0)
+
     try:
         for _ in range(repeats):
-            env.unwrapped.restore_sim_state(start)
+            restart(env)
             pilot.reset(env.unwrapped, obs, info)
             o, i = obs, info
             t0 = time.perf_counter()
             for _ in range(steps):
                 o, _, term, trunc, i = env.step(pilot.act(o, i))
                 if term or trunc:  # a collision: start over from the same state
-                    env.unwrapped.restore_sim_state(start)
-                    env.unwrapped.collided = False
+                    restart(env)
             loops.append(steps / (time.perf_counter() - t0))
-            env.unwrapped.restore_sim_state(start)
-            env.unwrapped.collided = False
-            t0 = time.perf_counter()
-            for _ in range(steps):
-                env.step(hover)
-            bare.append(steps / (time.perf_counter() - t0))
+            bare.append(bare_rate(env))
+            plain.append(bare_rate(unculled))
     finally:
-        env.close()
-    return {"closed_loop_steps_per_s": float(np.median(loops)), "env_steps_per_s": float(np.median(bare))}
+        for e in envs:
+            e.close()
+    return {"closed_loop_steps_per_s": float(np.median(loops)), "env_steps_per_s": float(np.median(bare)),
+            "unculled_env_steps_per_s": float(np.median(plain))}
 
 
 def episodes_per_min(run: Path, trials: int, workers: int, out: Path) -> float:
@@ -87,19 +104,19 @@ def episodes_per_min(run: Path, trials: int, workers: int, out: Path) -> float:
     return 60.0 * trials / (time.perf_counter() - t0)
 
 
-def save_untrained_run(root: Path) -> Path:
-    """A run folder holding an untrained 128 px ncp (the checkpoint format of causalnav train)."""
+def save_untrained_run(root: Path, size: int = SIZE) -> Path:
+    """A run folder holding an untrained ncp (the checkpoint format of causalnav train)."""
     import torch
 
     from causalnav.models import build_model
     from causalnav.models.run import CKPT_KEY
 
     torch.manual_seed(0)
-    policy = build_model("ncp", SIZE)
+    policy = build_model("ncp", size)
     run = root / "static-forest" / "ncp" / "seed0"
     run.mkdir(parents=True)
-    spec = flight_spec()
-    meta = {"model": "ncp", "image_size": SIZE, "model_config": policy.config.to_dict(),
+    spec = flight_spec(size)
+    meta = {"model": "ncp", "image_size": size, "model_config": policy.config.to_dict(),
             "train_config": {"seed": 0},
             "dataset": {"task": "static", "world": "forest", "speed": spec.speed, "yaw": spec.yaw,
                         "yaw_rate": spec.yaw_rate, "control_rate_hz": spec.control_rate_hz}}
@@ -112,19 +129,24 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="end with one JSON line of figures")
     parser.add_argument("--quick", action="store_true", help="fewer steps and episodes")
+    parser.add_argument("--size", type=int, default=SIZE, help="image size, px")
     args = parser.parse_args(argv)
-    steps, repeats, trials = (100, 2, 2) if args.quick else (300, 3, 6)
-    figures: dict[str, Any] = {"image_size": SIZE, "weather": WEATHER, "policy": "ncp"}
-    figures.update(steps_per_s(steps, repeats))
+    steps, repeats, trials = (100, 2, 2) if args.quick else (300, 5, 6)
+    figures: dict[str, Any] = {"image_size": args.size, "weather": WEATHER, "policy": "ncp", "env_id": ENV_ID}
+    figures.update(steps_per_s(steps, repeats, args.size))
     figures["closed_loop_vs_env_step"] = figures["closed_loop_steps_per_s"] / figures["env_steps_per_s"]
+    figures["closed_loop_vs_unculled_env"] = figures["closed_loop_steps_per_s"] / figures["unculled_env_steps_per_s"]
     with tempfile.TemporaryDirectory() as tmp:
-        run = save_untrained_run(Path(tmp) / "runs")
+        run = save_untrained_run(Path(tmp) / "runs", args.size)
         figures["episodes_per_min_1w"] = episodes_per_min(run, trials, 1, Path(tmp) / "e1")
         figures["episodes_per_min_2w"] = episodes_per_min(run, trials, 2, Path(tmp) / "e2")
-    print(f"Closed loop at {SIZE}x{SIZE}, {WEATHER}, ncp policy, 1 torch thread")
-    print(f"  {'env.step, constant action (baseline)':<44}{figures['env_steps_per_s']:>8.1f} steps/s  1.00x")
-    print(f"  {'policy flying (frame -> step -> action)':<44}{figures['closed_loop_steps_per_s']:>8.1f} steps/s"
-          f"  {figures['closed_loop_vs_env_step']:.2f}x")
+    print(f"Closed loop at {args.size}x{args.size}, {WEATHER}, {ENV_ID}, ncp policy, 1 torch thread")
+    print(f"  {'env.step alone, unculled env (baseline)':<44}{figures['unculled_env_steps_per_s']:>8.1f} steps/s  1.00x")
+    print(f"  {'env.step alone, culled env':<44}{figures['env_steps_per_s']:>8.1f} steps/s"
+          f"  {figures['env_steps_per_s'] / figures['unculled_env_steps_per_s']:.2f}x")
+    print(f"  {'policy flying the culled env':<44}{figures['closed_loop_steps_per_s']:>8.1f} steps/s"
+          f"  {figures['closed_loop_vs_unculled_env']:.2f}x (target >= 2.2); "
+          f"{figures['closed_loop_vs_env_step']:.2f}x its own env.step")
     print(f"  evaluate static-fog, {trials} trials: {figures['episodes_per_min_1w']:.1f} episodes/min with 1 "
           f"worker, {figures['episodes_per_min_2w']:.1f} with 2 "
           f"({figures['episodes_per_min_2w'] / figures['episodes_per_min_1w']:.2f}x)")

@@ -63,7 +63,7 @@ def _log_pose(pts: np.ndarray, tree: cKDTree | None, x: float, y: float) -> tupl
     return float(np.arctan2(away[1], away[0]) + np.pi / 2), float(min(9.0, 2 * dist[1] - 2.0))
 
 
-@register_world("forest", "Forest-v0")
+@register_world("forest", "Forest-v0", "Forest-v1")
 def build_forest(spec: WorldSpec) -> World:
     """Generate the forest of ``spec`` (see module docstring)."""
     half = spec.size / 2.0

@@ -238,7 +238,7 @@ def _tree_line(rng: np.random.Generator, half: float, obstacles: ObstacleList) -
     return objs
 
 
-@register_world("neighborhood", "Neighborhood-v0")
+@register_world("neighborhood", "Neighborhood-v0", "Neighborhood-v1")
 def build_neighborhood(spec: WorldSpec) -> World:
     """Generate the neighborhood of ``spec`` (see module docstring)."""
     half = spec.size / 2.0

@@ -20,14 +20,15 @@ WORLD_KINDS: dict[str, WorldBuilder] = {}
 WORLD_IDS: dict[str, str] = {}
 
 
-def register_world(kind: str, world_id: str | None = None) -> Callable[[WorldBuilder], WorldBuilder]:
-    """Register a builder ``spec -> World`` under ``kind`` (and its versioned id, e.g. Forest-v0)."""
+def register_world(kind: str, *world_ids: str) -> Callable[[WorldBuilder], WorldBuilder]:
+    """Register a builder ``spec -> World`` under ``kind`` and its versioned ids (``Forest-v0``:
+    visuals merged over the whole map, ``Forest-v1``: per tile; see ``WorldSpec.tile_size``)."""
 
     def deco(fn: WorldBuilder) -> WorldBuilder:
         if kind in WORLD_KINDS:
             raise ConfigError(f"world kind {kind!r} is already registered")
         WORLD_KINDS[kind] = fn
-        if world_id is not None:
+        for world_id in world_ids:
             WORLD_IDS[world_id] = kind
         return fn
 
