@@ -42,7 +42,8 @@ def run_jobs(fn: Callable[[J], R], jobs: Sequence[J], workers: int = 1,
             yield fn(job)
         return
     ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx) as pool:
+    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx,
+                             initializer=_one_render_thread) as pool:
         pending: set[Future[R]] = {pool.submit(fn, job) for job in jobs}
         try:
             while pending:
@@ -52,6 +53,15 @@ def run_jobs(fn: Callable[[J], R], jobs: Sequence[J], workers: int = 1,
         finally:
             for fut in pending:
                 fut.cancel()
+
+
+def _one_render_thread() -> None:
+    """Worker start-up: Mesa's software rasteriser draws on one thread unless the user said
+    otherwise (``LP_NUM_THREADS``). The workers already take one core each; the rasteriser's own
+    threads would only compete with the other workers. Frames do not depend on it (tested)."""
+    import os
+
+    os.environ.setdefault("LP_NUM_THREADS", "1")
 
 
 def _run_ray(fn: Callable[[J], R], jobs: Sequence[J], address: str, workers: int) -> Iterator[R]:

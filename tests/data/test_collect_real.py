@@ -56,7 +56,7 @@ def test_expert_episodes_are_stored_with_self_describing_attrs(reference: Path) 
     ds = open_dataset(reference, verify="full")
     assert [e.slot for e in ds.entries] == [0, 1]
     attrs = ds.attrs(0)
-    assert attrs["env_id"] == "causalnav/Forest-v0" and attrs["task"] == "static"
+    assert attrs["env_id"] == "causalnav/Forest-v1" and attrs["task"] == "static"
     assert attrs["image_size"] == 32 and attrs["weather"] == "Clear-v0"
     assert attrs["episode_seed"] == ds.entry(0).seed
     assert {"world", "expert", "camera", "code_version"} <= set(attrs)

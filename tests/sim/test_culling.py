@@ -220,3 +220,29 @@ def test_new_datasets_record_the_tiled_world_and_re_render(tmp_path: Path) -> No
     with Rerenderer(ds) as rr:
         frames = rr.render(slot, rows)
     np.testing.assert_array_equal(frames.rgb, ds.read(slot, "image")[rows])
+
+
+def test_frames_do_not_depend_on_the_rasteriser_thread_count(tmp_path: Path) -> None:
+    """Worker processes render with ``LP_NUM_THREADS=1`` (causalnav.parallel): the same frames as
+    Mesa's default thread count."""
+    import subprocess
+    import sys
+
+    script = tmp_path / "frames.py"
+    script.write_text(
+        "import sys, numpy as np, gymnasium as gym, causalnav\n"
+        "e = gym.make('causalnav/Forest-v1', image_size=64); e.reset(seed=0, options={'world_seed': 3})\n"
+        "frames = []\n"
+        "for k in range(6):\n"
+        "    e.step(np.array([1.0, 0.3, 0.1, 0.5 * k], np.float32)); f = e.unwrapped.render_frame()\n"
+        "    frames += [f.rgb, f.depth]\n"
+        "np.savez(sys.argv[1], *frames)\n")
+    import os
+
+    outs = []
+    for threads in ("1", "3"):
+        out = tmp_path / f"t{threads}.npz"
+        env = {**os.environ, "LP_NUM_THREADS": threads}
+        subprocess.run([sys.executable, str(script), str(out)], check=True, env=env, timeout=300)
+        outs.append(np.load(out))
+    assert all(np.array_equal(outs[0][k], outs[1][k]) for k in outs[0])

@@ -16,14 +16,24 @@ def test_both_kinds_are_registered_with_versioned_ids() -> None:
     assert {"forest", "neighborhood"} <= set(WORLD_KINDS)
     assert kind_for_id("Forest-v0") == "forest"
     assert kind_for_id("Neighborhood-v0") == "neighborhood"
+    assert kind_for_id("Forest-v1") == "forest" and kind_for_id("Neighborhood-v1") == "neighborhood"
     assert set(WORLD_IDS.values()) <= set(WORLD_KINDS)
 
 
 def test_round_trip_through_json() -> None:
     spec = WorldSpec("forest", seed=11, size=150.0, density=0.7, texture_size=128)
     d = spec.to_dict()
-    assert d == {"kind": "forest", "seed": 11, "size": 150.0, "density": 0.7, "texture_size": 128}
+    assert d == {"kind": "forest", "seed": 11, "size": 150.0, "density": 0.7, "texture_size": 128,
+                 "tile_size": None}
     assert WorldSpec.from_dict(json.loads(json.dumps(d))) == spec
+    tiled = WorldSpec("forest", seed=11, tile_size=np.float32(20.0))
+    assert tiled.to_dict()["tile_size"] == 20.0 and type(tiled.to_dict()["tile_size"]) is float
+    assert WorldSpec.from_dict(json.loads(json.dumps(tiled.to_dict()))) == tiled
+
+
+def test_a_dict_stored_before_tiles_reads_as_whole_map_meshes() -> None:
+    old = {"kind": "forest", "seed": 11, "size": 150.0, "density": 0.7, "texture_size": 128}
+    assert WorldSpec.from_dict(old).tile_size is None
 
 
 def test_numpy_numbers_are_accepted_and_stored_as_python_numbers() -> None:
