@@ -29,7 +29,10 @@ from collections import Counter
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
-ENV_IDS = {"forest": "causalnav/Forest-v0", "neighborhood": "causalnav/Neighborhood-v0"}
+from causalnav.sim.registry import DEFAULT_ENV_IDS
+
+ENV_IDS = {w: DEFAULT_ENV_IDS[w] for w in ("forest", "neighborhood")}
+
 TASKS = {"static": "static", "detour": "static-detour"}
 PILOTS = ("straight", "expert", "forward")
 MAX_STEPS = 1200  # 60 s at 20 Hz: the expert's timeout

@@ -18,7 +18,9 @@ from collections import Counter
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
-ENV_IDS = {"forest": "causalnav/Forest-v0", "neighborhood": "causalnav/Neighborhood-v0"}
+from causalnav.sim.registry import DEFAULT_ENV_IDS
+
+ENV_IDS = {w: DEFAULT_ENV_IDS[w] for w in ("forest", "neighborhood")}
 
 
 def attempt(args: tuple[str, str, int, int, str]) -> tuple[str, str, int, str, int, float]:
