@@ -142,7 +142,9 @@ def make_preview(config: PreviewConfig, out: Path | str = "preview.png", video: 
     if video_path is not None and video_path.suffix.lower() not in VIDEO_SUFFIXES:
         raise ConfigError(f"--video {str(video_path)!r} must end in one of {VIDEO_SUFFIXES}")
     names = weather_rows(config.weather, config.all_weathers)
-    env = CausalNavEnv(world=config.world, image_size=config.image_size)
+    from causalnav.sim.registry import TILE_SIZE
+
+    env = CausalNavEnv(world=config.world, image_size=config.image_size, world_kwargs={"tile_size": TILE_SIZE})
     try:
         _, info = env.reset(seed=config.seed)
         frames = fly_preview(env, config.steps, config.speed)
