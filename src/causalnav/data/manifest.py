@@ -1,6 +1,6 @@
 """The dataset-level ``manifest.json``: dataset config, episode list with split, code version.
 
-The manifest is written atomically (write ``manifest.json.tmp``, then ``os.replace``) and holds
+The manifest is written atomically (:func:`causalnav.files.write_atomic`: a temporary file, then ``os.replace``) and holds
 nothing that depends on timing or on the number of workers, so two runs of the same collection
 write the same bytes. Layout::
 
@@ -27,7 +27,6 @@ split) and keep exactly the train/val split they were written with.
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -35,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from causalnav.errors import ConfigError, DataError
+from causalnav.files import write_atomic
 
 MANIFEST_NAME = "manifest.json"
 FORMAT = "causalnav-dataset"
@@ -248,15 +248,10 @@ def read_manifest(root: Path) -> Manifest:
 
 
 def write_manifest(root: Path, manifest: Manifest) -> None:
-    """Write atomically: ``manifest.json.tmp`` then ``os.replace`` (a reader never sees half a file)."""
+    """Write atomically and durably (:func:`causalnav.files.write_atomic`): a reader never sees half a file."""
     path = manifest_path(root)
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
     text = json.dumps(manifest.to_dict(), indent=1, sort_keys=True, allow_nan=False) + "\n"
-    with open(tmp, "w") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    write_atomic(path, text, durable=True)
 
 
 def episode_seed(seed: int, slot: int, attempt: int) -> int:

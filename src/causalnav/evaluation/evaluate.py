@@ -279,9 +279,9 @@ def read_records(folder: Path) -> dict[int, dict[str, Any]]:
 
 
 def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(f"{path.name}.tmp{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    from causalnav.files import write_atomic
+
+    write_atomic(path, text)
 
 
 def _append(path: Path, record: dict[str, Any]) -> None:

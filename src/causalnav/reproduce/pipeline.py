@@ -19,7 +19,6 @@ shows the stage, how far it is and an ETA.
 from __future__ import annotations
 
 import json
-import os
 import time
 import warnings
 from collections.abc import Callable, Iterator
@@ -29,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from causalnav.errors import ConfigError
+from causalnav.files import write_atomic
 from causalnav.reproduce.preset import PROTOCOL_OF_YAW, Preset
 
 STAGES = ("collect", "train", "validation", "evaluate", "analysis", "report")
@@ -209,9 +209,7 @@ def _record_timings(out: Path, seconds: dict[str, float]) -> dict[str, float]:
     total = _stored_totals(out, seconds)
     stored["runs"].append({"seconds": seconds, "finished": time.strftime("%Y-%m-%dT%H:%M:%S")})
     stored["total_seconds"] = total
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    tmp.write_text(json.dumps(stored, indent=1) + "\n")
-    os.replace(tmp, path)
+    write_atomic(path, json.dumps(stored, indent=1) + "\n")
     return total
 
 

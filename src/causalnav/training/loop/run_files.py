@@ -7,15 +7,16 @@ They are rewritten from the module's history after every epoch, so they always a
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
-import os
 from pathlib import Path
 from typing import Any
 
 import lightning.pytorch as pl
 from lightning.pytorch.trainer.states import TrainerFn
 
+from causalnav.files import write_atomic
 from causalnav.training.module import UNTRAINED_EPOCH, PolicyModule
 
 CONFIG_FILE = "config.json"
@@ -31,26 +32,19 @@ def _json_number(value: Any) -> Any:
     return value
 
 
-def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(f"{path.name}.tmp{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def write_config(run_dir: Path, data: dict[str, Any]) -> None:
     """``config.json``: the training config, model config, dataset info and code version."""
-    _write_atomic(run_dir / CONFIG_FILE, json.dumps(data, indent=1, sort_keys=True) + "\n")
+    write_atomic(run_dir / CONFIG_FILE, json.dumps(data, indent=1, sort_keys=True) + "\n")
 
 
 def write_metrics(run_dir: Path, history: list[dict[str, Any]]) -> None:
     """``metrics.csv``: one row per epoch (epoch -1 = the untrained model)."""
-    tmp = run_dir / f"{METRICS_FILE}.tmp{os.getpid()}"
-    with tmp.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=METRICS_COLUMNS, extrasaction="ignore")
-        writer.writeheader()
-        for entry in history:
-            writer.writerow({k: ("" if _json_number(v) is None else v) for k, v in entry.items()})
-    os.replace(tmp, run_dir / METRICS_FILE)
+    text = io.StringIO(newline="")
+    writer = csv.DictWriter(text, fieldnames=METRICS_COLUMNS, extrasaction="ignore")
+    writer.writeheader()
+    for entry in history:
+        writer.writerow({k: ("" if _json_number(v) is None else v) for k, v in entry.items()})
+    write_atomic(run_dir / METRICS_FILE, text.getvalue())
 
 
 def summarize(module: PolicyModule, epochs: int) -> dict[str, Any]:
@@ -112,7 +106,7 @@ def is_writer(trainer: pl.Trainer) -> bool:
 def write_summary(run_dir: Path, module: PolicyModule, epochs: int) -> dict[str, Any]:
     """Write ``summary.json``; return it."""
     summary = summarize(module, epochs)
-    _write_atomic(run_dir / SUMMARY_FILE, json.dumps(summary, indent=1, sort_keys=True) + "\n")
+    write_atomic(run_dir / SUMMARY_FILE, json.dumps(summary, indent=1, sort_keys=True) + "\n")
     return summary
 
 
