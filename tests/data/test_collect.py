@@ -15,12 +15,12 @@ from causalnav.data.manifest import episode_seed
 from causalnav.data.reader import open_dataset
 from causalnav.errors import ConfigError
 
-PILOT = "causalnav.data.synthetic:fly_synthetic_episode"
+FLIGHT_FN = "causalnav.data.synthetic:fly_synthetic_episode"
 
 
 def _config(out: Path, **kw: object) -> CollectConfig:
     base: dict[str, object] = {"episodes": 5, "image_size": 16, "seed": 0, "out": out,
-                               "pilot": PILOT, "progress": False}
+                               "flight_fn": FLIGHT_FN, "progress": False}
     base.update(kw)
     return CollectConfig(**base)  # type: ignore[arg-type]
 
@@ -120,20 +120,46 @@ def test_cli_refuses_an_image_size_no_model_can_take(tmp_path: Path) -> None:
 
 
 def test_legacy_pilot_name_of_the_expert_resumes(tmp_path: Path) -> None:
-    """Datasets written before the tasks stage store the expert as a function path; the same
-    collection resumes into them (same config), and new ones store the pilot's name."""
-    from causalnav.data.collect import LEGACY_DEFAULT_PILOT
+    """Datasets written before the tasks stage store the expert as a function path (under the
+    key ``pilot``, the name ``flight_fn`` had then); the same collection resumes into them (same
+    config), and new ones store the expert's name under ``flight_fn``."""
+    from causalnav.data.collect import LEGACY_DEFAULT_FLIGHT_FN
     from causalnav.data.store import DatasetWriter
 
     new = CollectConfig(task="static", episodes=2, image_size=32, out=tmp_path / "new", progress=False)
-    assert new.dataset_config()["pilot"] == "expert"
+    assert new.dataset_config()["flight_fn"] == "expert" and "pilot" not in new.dataset_config()
     legacy = CollectConfig(task="static", episodes=2, image_size=32, out=tmp_path / "old",
-                           pilot=LEGACY_DEFAULT_PILOT, progress=False)
-    assert legacy.pilot == "expert"
-    stored = dict(new.dataset_config(), pilot=LEGACY_DEFAULT_PILOT)
+                           flight_fn=LEGACY_DEFAULT_FLIGHT_FN, progress=False)
+    assert legacy.flight_fn == "expert"
+    stored = {k: v for k, v in new.dataset_config().items() if k != "flight_fn"}
+    stored["pilot"] = LEGACY_DEFAULT_FLIGHT_FN
     DatasetWriter(tmp_path / "old", stored, requested_episodes=2, val_fraction=0.2, split_seed=0)
     from causalnav.data.collect import _stored_config
 
-    assert _stored_config(legacy)["pilot"] == LEGACY_DEFAULT_PILOT  # matches what is on disk
+    assert _stored_config(legacy)["pilot"] == LEGACY_DEFAULT_FLIGHT_FN  # matches what is on disk
+    assert "flight_fn" not in _stored_config(legacy)
     DatasetWriter(tmp_path / "old", _stored_config(legacy), requested_episodes=2, val_fraction=0.2,
                   split_seed=0)  # no "different config" refusal
+
+
+def test_a_dataset_written_before_the_flight_fn_rename_resumes(tmp_path: Path) -> None:
+    """A manifest that stores the flight function under its old key ``pilot`` is the same
+    collection: rerunning the command fills the missing slot with the episode an uninterrupted
+    run makes, and the manifest keeps the key it was written with."""
+    import json
+    import shutil
+
+    full = collect(_config(tmp_path / "full"))
+    old = collect(_config(tmp_path / "old"))
+    manifest = json.loads((old / "manifest.json").read_text())
+    manifest["config"]["pilot"] = manifest["config"].pop("flight_fn")  # as written before the rename
+    manifest["episodes"] = [e for e in manifest["episodes"] if e["slot"] != 3]
+    (old / "manifest.json").write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n")
+    shutil.rmtree(old / "episodes" / "000003")
+    collect(_config(old))
+    episodes = {k: v for k, v in _files(full).items() if k.startswith("episodes/")}
+    assert {k: v for k, v in _files(old).items() if k.startswith("episodes/")} == episodes
+    assert len(episodes) > 5
+    config = json.loads((old / "manifest.json").read_text())["config"]
+    assert config["pilot"] == FLIGHT_FN and "flight_fn" not in config
+    assert [e.slot for e in open_dataset(old).entries] == [0, 1, 2, 3, 4]

@@ -15,11 +15,11 @@ from causalnav.data.reader import open_dataset
 from causalnav.data.schema import ARRAY_NAMES
 from causalnav.data.store import CorruptEpisodeWarning
 
-PILOT = "causalnav.data.synthetic:fly_synthetic_episode"
+FLIGHT_FN = "causalnav.data.synthetic:fly_synthetic_episode"
 
 
 def _config(out: Path) -> CollectConfig:
-    return CollectConfig(episodes=4, image_size=16, seed=0, out=out, pilot=PILOT, progress=False)
+    return CollectConfig(episodes=4, image_size=16, seed=0, out=out, flight_fn=FLIGHT_FN, progress=False)
 
 
 def flip_a_byte(root: Path, group: str, array: str = "image") -> None:

@@ -34,10 +34,14 @@ from causalnav.errors import ConfigError, DataError
 from causalnav.parallel import check_workers, run_jobs
 
 #: The expert, recorded through the rollout loop (:func:`causalnav.data.record.fly_expert_episode`),
-#: unless ``CollectConfig.pilot`` names another ``module:function`` with that signature.
-DEFAULT_PILOT = "expert"
+#: unless ``CollectConfig.flight_fn`` names another ``module:function`` with that signature.
+DEFAULT_FLIGHT_FN = "expert"
 #: What datasets written before the tasks stage store for the same expert (read as "expert").
-LEGACY_DEFAULT_PILOT = "causalnav.expert.pilot:fly_expert_episode"
+LEGACY_DEFAULT_FLIGHT_FN = "causalnav.expert.pilot:fly_expert_episode"
+#: The manifest config's key for ``CollectConfig.flight_fn``; datasets written before the rename
+#: store it as ``"pilot"`` (:data:`LEGACY_FLIGHT_FN_KEY`), and still resume.
+FLIGHT_FN_KEY = "flight_fn"
+LEGACY_FLIGHT_FN_KEY = "pilot"
 
 
 def _env_id(world: str) -> str:
@@ -57,8 +61,8 @@ def _resolve_weather(name: str) -> str:
     return resolve_weather_name(name)
 
 
-def _pilot(path: str) -> Callable[..., Any]:
-    if path == DEFAULT_PILOT:
+def _flight_fn(path: str) -> Callable[..., Any]:
+    if path == DEFAULT_FLIGHT_FN:
         from causalnav.data.record import fly_expert_episode
 
         return fly_expert_episode
@@ -66,9 +70,9 @@ def _pilot(path: str) -> Callable[..., Any]:
     try:
         fn = getattr(importlib.import_module(module), name)
     except (ImportError, AttributeError) as err:
-        raise ConfigError(f"pilot {path!r} cannot be imported ({err}); give 'module:function'") from err
+        raise ConfigError(f"flight_fn {path!r} cannot be imported ({err}); give 'module:function'") from err
     if not callable(fn):
-        raise ConfigError(f"pilot {path!r} is not a function")
+        raise ConfigError(f"flight_fn {path!r} is not a function")
     return fn  # type: ignore[no-any-return]
 
 
@@ -103,8 +107,9 @@ class CollectConfig:
     ``test_fraction``: share held out for the test split (never trained on nor used to choose
     the epoch; at least 1 episode of 3 or more); ``expert``: ``ExpertConfig`` or
     its dict (``None``: its defaults); ``ray_address``: run on a Ray cluster instead of local processes
-    (all nodes must see ``out``); ``progress``: show a progress bar; ``pilot``: the expert
-    function as ``module:function``.
+    (all nodes must see ``out``); ``progress``: show a progress bar; ``flight_fn``: the function
+    that flies and records one episode (``fly_expert_episode``'s signature), as
+    ``module:function``, or ``"expert"`` for the expert (was ``pilot`` before the rename).
     """
 
     task: str = "static"
@@ -121,7 +126,7 @@ class CollectConfig:
     expert: Any = None
     ray_address: str | None = None
     progress: bool = True
-    pilot: str = DEFAULT_PILOT
+    flight_fn: str = DEFAULT_FLIGHT_FN
     env_id: str = field(init=False)
 
     def __post_init__(self) -> None:
@@ -145,11 +150,12 @@ class CollectConfig:
 
         check_workers_for(self.env_id, self.workers)
         object.__setattr__(self, "weather", _resolve_weather(self.weather))
-        if self.pilot == LEGACY_DEFAULT_PILOT:
-            object.__setattr__(self, "pilot", DEFAULT_PILOT)
-        if self.pilot != DEFAULT_PILOT and ":" not in self.pilot:
-            raise ConfigError(f"pilot={self.pilot!r}; give {DEFAULT_PILOT!r} or 'module:function'")
-        if self.pilot == DEFAULT_PILOT:
+        if self.flight_fn == LEGACY_DEFAULT_FLIGHT_FN:
+            object.__setattr__(self, "flight_fn", DEFAULT_FLIGHT_FN)
+        if self.flight_fn != DEFAULT_FLIGHT_FN and ":" not in self.flight_fn:
+            raise ConfigError(
+                f"flight_fn={self.flight_fn!r}; give {DEFAULT_FLIGHT_FN!r} or 'module:function'")
+        if self.flight_fn == DEFAULT_FLIGHT_FN:
             from causalnav.tasks.protocol import task_names
 
             if self.task not in task_names():
@@ -159,9 +165,9 @@ class CollectConfig:
             self.resolved_expert()  # a bad expert dict fails here, naming the field
 
     def resolved_expert(self) -> Any:
-        """``expert`` for the pilot: ``ExpertConfig()`` when ``None`` and a dict turned into an
-        ``ExpertConfig`` (``ExpertConfig.from_dict``) when the default pilot flies."""
-        if self.pilot != DEFAULT_PILOT:
+        """``expert`` for the flight function: ``ExpertConfig()`` when ``None`` and a dict turned into an
+        ``ExpertConfig`` (``ExpertConfig.from_dict``) when the expert flies (the default ``flight_fn``)."""
+        if self.flight_fn != DEFAULT_FLIGHT_FN:
             return self.expert
         if self.expert is None:
             return _default_expert()
@@ -179,7 +185,7 @@ class CollectConfig:
             "task": self.task, "world": ENV_WORLDS[self.env_id], "env_id": self.env_id,
             "weather": self.weather, "image_size": self.image_size, "seed": self.seed,
             "episodes": self.episodes, "expert": _as_dict(self.resolved_expert()),
-            "pilot": self.pilot,
+            FLIGHT_FN_KEY: self.flight_fn,
         }
 
 
@@ -197,7 +203,7 @@ class SlotJob:
     expert: Any
     max_attempts: int
     split: str
-    pilot: str
+    flight_fn: str
 
 
 @dataclass(frozen=True)
@@ -214,7 +220,7 @@ class SlotResult:
 
 def fly_slot(job: SlotJob) -> SlotResult:
     """Fly attempts 0.. of ``job.slot`` until one is kept; write it; return the result."""
-    fly = _pilot(job.pilot)
+    fly = _flight_fn(job.flight_fn)
     start = time.perf_counter()
     reasons: list[str] = []
     for attempt in range(job.max_attempts):
@@ -242,16 +248,23 @@ def _failure(config: CollectConfig, result: SlotResult) -> ConfigError:
 
 def _stored_config(config: CollectConfig) -> dict[str, Any]:
     """``config.dataset_config()``, in the form a dataset already in the folder stores it when
-    that is the same collection written by an older causalnav (the expert's legacy name, expert
-    settings added since at their defaults), so such a dataset resumes."""
+    that is the same collection written by an older causalnav (``flight_fn`` under its old key
+    ``pilot``, the expert's legacy name, expert settings added since at their defaults), so such
+    a dataset resumes."""
     wanted = config.dataset_config()
-    if wanted["pilot"] == DEFAULT_PILOT and manifest_path(config.out).is_file():
-        try:
-            stored = read_manifest(config.out).config
-        except DataError:
-            return wanted
-        if stored.get("pilot") == LEGACY_DEFAULT_PILOT:
-            wanted["pilot"] = LEGACY_DEFAULT_PILOT
+    if not manifest_path(config.out).is_file():
+        return wanted
+    try:
+        stored = read_manifest(config.out).config
+    except DataError:
+        return wanted
+    key = FLIGHT_FN_KEY
+    if FLIGHT_FN_KEY not in stored and LEGACY_FLIGHT_FN_KEY in stored:  # written before the rename
+        key = LEGACY_FLIGHT_FN_KEY
+        wanted[key] = wanted.pop(FLIGHT_FN_KEY)
+    if wanted[key] == DEFAULT_FLIGHT_FN:
+        if stored.get(key) == LEGACY_DEFAULT_FLIGHT_FN:
+            wanted[key] = LEGACY_DEFAULT_FLIGHT_FN
         # expert settings added since (yaw rule, ...) match a stored config without them when
         # they keep their defaults: the same expert flew
         defaults = _as_dict(_default_expert())
@@ -280,7 +293,7 @@ def collect(config: CollectConfig, on_result: Callable[[SlotResult], None] | Non
         SlotJob(root=str(config.out), slot=k, seed=config.seed, env_id=config.env_id,
                 task=config.task, weather=config.weather, image_size=config.image_size,
                 expert=expert, max_attempts=config.max_attempts, split=writer.split_of(k),
-                pilot=config.pilot)
+                flight_fn=config.flight_fn)
         for k in todo
     ]
     results = run_jobs(fly_slot, jobs, config.workers, config.ray_address)

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from causalnav.data.schema import ARRAY_NAMES, Episode
+from causalnav.data.schema import ARRAY_NAMES, PILOT_CONFIG, PILOT_STATS, Episode
 from causalnav.errors import ConfigError, unknown_name
 
 
@@ -85,11 +85,11 @@ def episode_attrs(env: Any, env_id: str, *, weather: str, weather_intensity: flo
         "image_size": int(image_size),
         "control_rate_hz": float(env.control_rate_hz),
         "task_config": task.to_dict()["config"],
-        "expert": pilot_config,
+        PILOT_CONFIG: pilot_config,
         "camera": env.camera_settings(),
         "code_version": causalnav.code_version(),
         "reason": reason,
-        "expert_stats": stats,
+        PILOT_STATS: stats,
     }
 
 

@@ -22,9 +22,14 @@ the number of markers, ``M`` the number of mocap bodies.
 Attributes (JSON-able dict, keys in :data:`REQUIRED_ATTRS` must be present; the others in
 :data:`KNOWN_ATTRS` are recommended): ``env_id``, ``task``, ``weather``, ``episode_seed``,
 ``world_seed``, ``image_size``, ``control_rate_hz``; and ``world`` (``WorldSpec.to_dict()``),
-``task_config``, ``weather_intensity``, ``expert`` (``ExpertConfig`` as a dict), ``camera``
-(camera settings used by ``data export``: ``fovy_deg``, ``pos`` (3,) and ``quat`` (4,) of the
-camera in the drone body frame), ``code_version``, ``reason``.
+``task_config``, ``weather_intensity``, ``pilot_config`` (the recorded pilot's settings, e.g.
+``ExpertConfig`` as a dict), ``pilot_stats`` (its counters), ``camera`` (camera settings used by
+``data export``: ``fovy_deg``, ``pos`` (3,) and ``quat`` (4,) of the camera in the drone body
+frame), ``code_version``, ``reason``.
+
+Episodes written before the renames store ``pilot_config`` as ``expert`` and ``pilot_stats`` as
+``expert_stats`` (:data:`LEGACY_ATTRS`); read them with :func:`pilot_config` and
+:func:`pilot_stats`, which accept both.
 """
 
 from __future__ import annotations
@@ -78,16 +83,41 @@ REQUIRED_ATTRS: tuple[str, ...] = (
     "image_size",
     "control_rate_hz",
 )
+#: The episode attribute holding the recorded pilot's settings (was ``expert``).
+PILOT_CONFIG = "pilot_config"
+#: The episode attribute holding the recorded pilot's counters (was ``expert_stats``).
+PILOT_STATS = "pilot_stats"
 KNOWN_ATTRS: tuple[str, ...] = (
     *REQUIRED_ATTRS,
     "world",
     "task_config",
     "weather_intensity",
-    "expert",
+    PILOT_CONFIG,
+    PILOT_STATS,
     "camera",
     "code_version",
     "reason",
 )
+#: New name -> the name episodes written before the renames store it under.
+LEGACY_ATTRS: dict[str, str] = {PILOT_CONFIG: "expert", PILOT_STATS: "expert_stats"}
+
+
+def _attr(attrs: dict[str, Any], name: str) -> Any:
+    if name in attrs:
+        return attrs[name]
+    return attrs.get(LEGACY_ATTRS[name])
+
+
+def pilot_config(attrs: dict[str, Any]) -> dict[str, Any]:
+    """The recorded pilot's settings in an episode's ``attrs`` (``pilot_config``, or ``expert``
+    in episodes written before the rename); ``{}`` when there are none."""
+    return dict(_attr(attrs, PILOT_CONFIG) or {})
+
+
+def pilot_stats(attrs: dict[str, Any]) -> dict[str, Any]:
+    """The recorded pilot's counters in an episode's ``attrs`` (``pilot_stats``, or
+    ``expert_stats`` before the rename); ``{}`` when there are none."""
+    return dict(_attr(attrs, PILOT_STATS) or {})
 
 
 @dataclass

@@ -117,7 +117,7 @@ def fly_synthetic_episode(
     env_id: str, task: str, seed: int, *, weather: str = "Clear-v0", image_size: int = 32,
     expert: Any = None,
 ) -> SyntheticResult:
-    """A stand-in pilot with ``fly_expert_episode``'s signature (``CollectConfig.pilot``), for
+    """A stand-in pilot with ``fly_expert_episode``'s signature (``CollectConfig.flight_fn``), for
     exercising collection bookkeeping without a simulator: deterministic in its arguments; one
     seed in four "collides" (no episode); kept episodes have 66..95 records."""
     if seed % 4 == 0:

@@ -14,12 +14,10 @@ from pathlib import Path
 from typing import Any
 
 import lightning.pytorch as pl
-import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset, Sampler
 
 from causalnav.errors import DataError
-from causalnav.tasks.commands import DEFAULT_YAW_RATE
 from causalnav.training.config import TrainConfig
 from causalnav.training.module import SHUFFLE_STREAM, epoch_seed
 
@@ -40,7 +38,7 @@ class DatasetInfo:
         test_lengths: records of each held-out test episode (empty: the dataset has no test
             split, e.g. one written before test splits existed).
         speed: the flight speed of the recorded pilot, m/s (the expert's ``speed``; for data
-            without one, the median commanded speed).
+            without one, the median commanded speed; :func:`causalnav.data.flight.recorded_flight`).
         yaw: the recorded pilot's yaw rule (``"target"`` or ``"velocity"``).
         yaw_rate: its turn rate under the ``"velocity"`` rule, rad/s.
         control_rate_hz: the recording rate, Hz.
@@ -111,6 +109,7 @@ def read_dataset_info(path: str | os.PathLike[str] | Any, val_fraction: float | 
     spec dict with ``kind``), else from the first episode's attributes (``task``, ``world``,
     ``env_id`` such as ``causalnav/Forest-v0``).
     """
+    from causalnav.data.flight import recorded_flight
     from causalnav.data.manifest import assign_splits
     from causalnav.data.reader import Dataset, open_dataset
 
@@ -141,21 +140,14 @@ def read_dataset_info(path: str | os.PathLike[str] | Any, val_fraction: float | 
             manifest.val_fraction if val_fraction is None else val_fraction, manifest.split_seed,
             manifest.test_fraction if test_fraction is None else test_fraction)
         split_of = {e.slot: splits[e.slot] for e in dataset.entries}
-    expert = config.get("expert") or first.get("expert") or {}
-    if "speed" in expert:
-        speed = float(expert["speed"])
-    else:
-        command = dataset.read(dataset.entries[0].slot, "command")
-        moving = np.linalg.norm(command[:, :3], axis=1)
-        speed = float(np.median(moving[moving > 1e-3])) if (moving > 1e-3).any() else 0.0
+    flight = recorded_flight(dataset)
     return DatasetInfo(
         path=str(root), name=root.name, dataset_id="sha256:" + digest.hexdigest()[:16],
         task=task.lower(), world=world.lower(), image_size=int(h),
         train_lengths=tuple(e.length for e in dataset.entries if split_of[e.slot] == "train"),
         val_lengths=tuple(e.length for e in dataset.entries if split_of[e.slot] == "val"),
         test_lengths=tuple(e.length for e in dataset.entries if split_of[e.slot] == "test"),
-        speed=speed, yaw=str(expert.get("yaw", "target")),
-        yaw_rate=float(expert.get("yaw_rate", DEFAULT_YAW_RATE)),
+        speed=flight.speed, yaw=flight.yaw, yaw_rate=flight.yaw_rate,
         control_rate_hz=float(first["control_rate_hz"]),
     )
 
