@@ -11,9 +11,7 @@ findings, written by :mod:`causalnav.report.findings` from the numbers.
 
 from __future__ import annotations
 
-import base64
 import csv
-import html
 import json
 import os
 import platform
@@ -22,19 +20,8 @@ import time
 from pathlib import Path
 
 from causalnav.errors import DataError
-
-REPORT_DIR, FIGURES = "report", "figures"
-CSS = """
-body{font-family:-apple-system,'Segoe UI',Helvetica,Arial,sans-serif;max-width:1180px;margin:2em auto;
-padding:0 1.2em;color:#1d2430;line-height:1.45}
-h1{border-bottom:3px solid #c0392b;padding-bottom:.2em}h2{margin-top:2em;border-bottom:1px solid #ddd}
-table{border-collapse:collapse;margin:1em 0;font-size:.86em;display:block;overflow-x:auto}
-th,td{border:1px solid #d5d9e0;padding:.3em .55em;text-align:left;white-space:nowrap}
-th{background:#f3f5f8}tr:nth-child(even) td{background:#fafbfc}
-img{max-width:100%;border:1px solid #e3e6ea;margin:.4em 0}code,pre{background:#f5f6f8;border-radius:3px}
-pre{padding:.8em;overflow-x:auto;font-size:.85em}.verdict{font-weight:bold}
-blockquote{border-left:4px solid #c0392b;margin:1em 0;padding:.2em 1em;background:#fdf3f2}
-"""
+from causalnav.report import sections
+from causalnav.report.document import REPORT_DIR, Report, table
 
 
 def _versions() -> dict[str, str]:
@@ -65,55 +52,6 @@ def _machine() -> dict[str, str]:
             "cpus": str(os.cpu_count()), "memory": mem, "gpu": gpu}
 
 
-def _table(header: list[str], rows: list[list[str]]) -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    return "\n".join(lines + ["| " + " | ".join(str(c) for c in r) + " |" for r in rows])
-
-
-def _demote(markdown: str, levels: int = 1) -> str:
-    """Headings one level down (a stage's own Markdown inside a report section)."""
-    return re.sub(r"^(#+)", lambda m: m.group(1) + "#" * levels, markdown, flags=re.M)
-
-
-class Report:
-    """Accumulates Markdown and the figures it references."""
-
-    def __init__(self, root: Path) -> None:
-        self.root = root
-        self.figures = root / FIGURES
-        self.figures.mkdir(parents=True, exist_ok=True)
-        self.parts: list[str] = []
-
-    def add(self, text: str) -> None:
-        self.parts.append(text.strip() + "\n")
-
-    def figure(self, source: Path, caption: str, name: str | None = None) -> None:
-        """Copy ``source`` (a PNG) into the figures folder and reference it."""
-        target = self.figures / (name or source.name)
-        if source.resolve() != target.resolve():
-            target.write_bytes(source.read_bytes())
-        self.add(f"![{caption}]({FIGURES}/{target.name})\n\n*{caption}*")
-
-    def markdown(self) -> str:
-        return "\n".join(self.parts)
-
-    def html(self, title: str) -> str:
-        import markdown
-
-        body = markdown.markdown(self.markdown(), extensions=["tables", "fenced_code"])
-
-        def embed(match: re.Match[str]) -> str:
-            path = self.root / match.group(1)
-            if not path.is_file():
-                return match.group(0)
-            data = base64.b64encode(path.read_bytes()).decode()
-            return f'src="data:image/png;base64,{data}"'
-
-        body = re.sub(r'src="(figures/[^"]+\.png)"', embed, body)
-        return (f"<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{html.escape(title)}"
-                f"</title><style>{CSS}</style></head><body>\n{body}\n</body></html>\n")
-
-
 def _read_csv(path: Path) -> list[dict[str, str]]:
     with path.open() as f:
         return list(csv.DictReader(f))
@@ -122,8 +60,6 @@ def _read_csv(path: Path) -> list[dict[str, str]]:
 def build_report(results: Path, seconds: dict[str, float] | None = None,
                  total_seconds: dict[str, float] | None = None) -> Path:
     """Write ``results/report/report.md`` and ``report.html``; return the HTML file."""
-    from causalnav.report import sections
-
     results = Path(results)
     if not results.is_dir():
         raise DataError(f"{results} is not a results folder; run causalnav reproduce --out {results}")
@@ -139,20 +75,20 @@ def build_report(results: Path, seconds: dict[str, float] | None = None,
                f"{time.strftime('%Y-%m-%d %H:%M')} from the folders under `{results}`; every number "
                "below comes from them, and every finding is computed from those numbers.")
     findings = sections.findings(results)
-    summary = _table(["claim of the paper", "our results"], [[f.claim, f"**{f.verdict}**"] for f in findings])
+    summary = table(["claim of the paper", "our results"], [[f.claim, f"**{f.verdict}**"] for f in findings])
     report.add("## Findings\n\nWritten by the code from the tables below: two success rates are told "
                "apart only when the 95% interval of their difference excludes 0 (Newcombe's, from the "
                "Wilson intervals), two attention scores only when their 95% intervals do not overlap."
                "\n\n" + summary + "\n\n" + "\n\n".join(f.markdown() for f in findings))
     report.add("## Setup\n\n```toml\n" + preset_text.strip() + "\n```")
-    report.add("**Versions**\n\n" + _table(["package", "version"], [[k, v] for k, v in _versions().items()]))
-    report.add("**Machine**\n\n" + _table(["", ""], [[k, v] for k, v in _machine().items()]))
+    report.add("**Versions**\n\n" + table(["package", "version"], [[k, v] for k, v in _versions().items()]))
+    report.add("**Machine**\n\n" + table(["", ""], [[k, v] for k, v in _machine().items()]))
     stage_rows = [[k, f"{seconds.get(k, 0.0):.0f} s", f"{total_seconds.get(k, 0.0):.0f} s"]
                   for k in ("collect", "train", "validation", "evaluate", "analysis", "report")
                   if k in seconds or k in total_seconds]
     stage_rows.append(["all", f"{sum(seconds.values()):.0f} s", f"{sum(total_seconds.values()):.0f} s"])
     report.add("**Time per stage** (this run; all runs into this folder, when it was resumed)\n\n"
-               + _table(["stage", "this run", "all runs"], stage_rows))
+               + table(["stage", "this run", "all runs"], stage_rows))
     sections.worlds(report, results)
     sections.validation(report, results)
     sections.closed_loop(report, results)

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from causalnav.report.document import Report, demote
 from causalnav.report.findings import (
     Finding,
     attention_findings,
@@ -26,17 +27,15 @@ def _preset(results: Path) -> dict[str, Any]:
     return tomllib.loads(path.read_text()) if path.is_file() else {}
 
 
-def _rel(path: Path, report: Any) -> str:
+def _rel(path: Path, report: Report) -> str:
     return os.path.relpath(path, report.root)
 
 
 def _demote(text: str) -> str:
-    from causalnav.report.build import _demote as demote
-
     return demote(text, 2)
 
 
-def worlds(report: Any, results: Path) -> None:
+def worlds(report: Report, results: Path) -> None:
     """Contact sheets: each world of the preset under every weather."""
     from causalnav.sim.preview import PreviewConfig, make_preview
 
@@ -51,7 +50,7 @@ def worlds(report: Any, results: Path) -> None:
         report.figure(path, f"{world}: frames of a short flight under every weather")
 
 
-def _curves(report: Any, results: Path) -> None:
+def _curves(report: Report, results: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -83,7 +82,7 @@ def _curves(report: Any, results: Path) -> None:
     report.figure(path, "validation loss per epoch of every run (lower is better; -1 is perfect)")
 
 
-def validation(report: Any, results: Path) -> None:
+def validation(report: Report, results: Path) -> None:
     """The validation tables (with the best constant and the test split) and the curves."""
     report.add("## Offline: validation and test losses\n\nThe paper's Tables 1-3: cosine loss of the "
                "predicted direction on held-out windows (-1 is perfect), beside the best constant "
@@ -104,7 +103,7 @@ def _closed_loop_table(results: Path) -> Any:
         return None
 
 
-def closed_loop(report: Any, results: Path) -> None:
+def closed_loop(report: Report, results: Path) -> None:
     """The closed-loop tables (both protocols, with the baselines), the chart and the videos."""
     table = _closed_loop_table(results)
     report.add("## Closed loop (the paper's Table 4)\n\nProtocol `paper`: the yaw faces the target "
@@ -122,7 +121,7 @@ def closed_loop(report: Any, results: Path) -> None:
         report.add("**Flights** (annotated videos: target and future path drawn)\n\n" + "\n".join(links))
 
 
-def analysis(report: Any, results: Path) -> None:
+def analysis(report: Report, results: Path) -> None:
     """Saliency figures and videos, attention tables and histograms, causal heat maps."""
     root = results / "analysis"
     report.add("## What the networks look at\n\nVisualBackProp saliency of the shared conv head "
