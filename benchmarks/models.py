@@ -67,7 +67,7 @@ def timed_many(
     return {name: statistics.median(v) for name, v in wall.items()}
 
 
-class NcpsLTCHead(Cell):
+class NcpsLTCStepCell(Cell):
     """ncps' ``LTCCell`` stepped in Python: the baseline inside a full policy."""
 
     def __init__(self, in_features: int) -> None:
@@ -158,7 +158,7 @@ def training_step(name: str, image_size: int, swap_ncps: bool = False) -> Callab
     torch.manual_seed(0)
     policy = build_model(name, image_size).train()
     if swap_ncps:
-        policy.runner.cell = NcpsLTCHead(policy.config.feature_dim)
+        policy.runner.cell = NcpsLTCStepCell(policy.config.feature_dim)
     opt = torch.optim.Adam(policy.parameters(), lr=5e-4, betas=(0.9, 0.999))
     images = torch.rand(BATCH, STEPS, 3, image_size, image_size)
     labels = nn.functional.normalize(torch.randn(BATCH, STEPS, 3), dim=-1)

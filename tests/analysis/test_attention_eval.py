@@ -10,13 +10,12 @@ import numpy as np
 import pytest
 
 from causalnav.analysis.attention_eval import (
-    MASK_LABEL,
     PAPER_WEATHERS,
-    UNIFORM_LABEL,
     AttentionConfig,
     attention_on_target,
     sample_frames,
 )
+from causalnav.analysis.attention_table import MASK_LABEL, UNIFORM_LABEL
 from causalnav.analysis.rerender import Rerenderer, reproduction_error
 from causalnav.analysis.sources import camera_of
 from causalnav.data.export import project_points

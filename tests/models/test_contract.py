@@ -90,7 +90,7 @@ def test_overrides_reach_the_head_and_survive_the_round_trip() -> None:
     assert policy.cell.ode_unfolds == 3 and policy.config.feature_dim == 16
     assert policy.cell.input_size == 16
     again = ModelConfig.from_dict(json.loads(json.dumps(policy.config.to_dict())))
-    assert again.head.ode_unfolds == 3 and again == policy.config
+    assert again.cell.ode_unfolds == 3 and again == policy.config
     cnn = build_model("cnn", SIZE, hidden=[100, 10], dropout=[0.1, 0.1])
     assert ModelConfig.from_dict(json.loads(json.dumps(cnn.config.to_dict()))) == cnn.config
     assert build_model("odernn", SIZE, solver="rk4").cell.config.solver == "rk4"

@@ -1,4 +1,4 @@
-"""Head-specific behaviour: the ODE-RNN integrates its ODE, CT-GRU time scales, dt matters."""
+"""Cell-specific behaviour (models/cells): the ODE-RNN integrates its ODE, CT-GRU time scales, dt matters."""
 
 from __future__ import annotations
 
@@ -8,14 +8,14 @@ import pytest
 import torch
 
 from causalnav.models import build_model
-from causalnav.models.cells.ctgru import CTGRUConfig, CTGRUHead
-from causalnav.models.cells.ode_rnn import CTRNNHead, ODERNNConfig
+from causalnav.models.cells.ctgru import CTGRUCell, CTGRUConfig
+from causalnav.models.cells.ode_rnn import CTRNNCell, ODERNNConfig
 
 
 @pytest.mark.parametrize("solver", ["dopri5", "rk4", "euler"])
 def test_odernn_solves_the_linear_decay_exactly_enough(solver: str) -> None:
     # With W = U = b = 0 the field is dh/dt = -h, so h(dt) = h0 * exp(-dt).
-    cell = CTRNNHead(ODERNNConfig(solver=solver, rtol=1e-7, atol=1e-9, unfolds=50), 8).double()
+    cell = CTRNNCell(ODERNNConfig(solver=solver, rtol=1e-7, atol=1e-9, unfolds=50), 8).double()
     with torch.no_grad():
         for p in (cell.input.weight, cell.input.bias, cell.recurrent.weight):
             p.zero_()
@@ -29,8 +29,8 @@ def test_odernn_solves_the_linear_decay_exactly_enough(solver: str) -> None:
 
 def test_odernn_fixed_step_converges_to_the_adaptive_solution() -> None:
     torch.manual_seed(0)
-    adaptive = CTRNNHead(ODERNNConfig(rtol=1e-8, atol=1e-10), 8).double()
-    fixed = CTRNNHead(ODERNNConfig(solver="rk4", unfolds=32), 8).double()
+    adaptive = CTRNNCell(ODERNNConfig(rtol=1e-8, atol=1e-10), 8).double()
+    fixed = CTRNNCell(ODERNNConfig(solver="rk4", unfolds=32), 8).double()
     fixed.load_state_dict(adaptive.state_dict())
     x, h0 = torch.randn(4, 8, dtype=torch.float64), torch.randn(4, 32, dtype=torch.float64)
     dt = torch.full((4,), 1.5, dtype=torch.float64)
@@ -41,7 +41,7 @@ def test_odernn_fixed_step_converges_to_the_adaptive_solution() -> None:
 
 def test_ctgru_time_scales_and_decay() -> None:
     torch.manual_seed(1)
-    cell = CTGRUHead(CTGRUConfig(), 8)
+    cell = CTGRUCell(CTGRUConfig(), 8)
     expected = [10 ** (k / 2) for k in range(8)]
     assert cell.tau.tolist() == pytest.approx(expected)
     assert cell.tau[1].item() == pytest.approx(math.sqrt(10))

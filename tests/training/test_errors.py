@@ -111,3 +111,22 @@ def test_a_run_from_before_overlapping_validation_windows_names_its_stride() -> 
         check_resume(meta, {**expected, "resume_key": new.resume_key()}, Path("last.ckpt"))
     check_resume(meta, {**expected, "resume_key": new.replace(val_stride=16).resume_key()},
                  Path("last.ckpt"))
+
+
+def test_a_run_from_before_the_cell_rename_resumes() -> None:
+    """Old runs store the model's cell settings under "head"; the same model resumes."""
+    from causalnav.models import build_model
+    from causalnav.training.checkpoints import check_resume
+
+    config = build_model("lstm", 32).config.to_dict()
+    old = dict(config)
+    old["head"] = old.pop("cell")
+    train = TrainConfig(data="d", window=16)
+    meta = {"model": "lstm", "image_size": 32, "model_config": old, "dataset": {"dataset_id": "x"},
+            "train_config": train.to_dict()}
+    expected = {"model": "lstm", "image_size": 32, "model_config": config, "dataset_id": "x",
+                "resume_key": train.resume_key()}
+    check_resume(meta, expected, Path("last.ckpt"))  # no "another run" refusal
+    other = dict(config, cell=dict(config["cell"], units=8))
+    with pytest.raises(ConfigError, match="model config"):
+        check_resume(meta, {**expected, "model_config": other}, Path("last.ckpt"))

@@ -107,5 +107,5 @@ def test_training_config_overrides_reach_the_model(small_config: Callable[..., T
     from causalnav.training import load_run
 
     run = load_run(train(small_config(epochs=1, model_overrides={"units": 8})))
-    assert run.meta["model_config"]["head"]["units"] == 8
+    assert run.meta["model_config"]["cell"]["units"] == 8
     assert run.policy.state_size > 0

@@ -42,7 +42,7 @@ from causalnav.analysis.causal_plot import plot_causal
 from causalnav.errors import ConfigError, DataError
 from causalnav.models import Policy
 from causalnav.models.cells.ltc import LTCCell
-from causalnav.models.cells.ode_rnn import CTRNNHead
+from causalnav.models.cells.ode_rnn import CTRNNCell
 
 __all__ = [
     "CAUSAL_MODELS",
@@ -194,9 +194,9 @@ def _ltc_field(cell: LTCCell) -> VectorField:
     return VectorField(rhs, cell.state_size, cell.input_size, "ltc", layers, input_layer)
 
 
-@register_vector_field(CTRNNHead)
-def _ctrnn_field(cell: CTRNNHead) -> VectorField:
-    # The field CTRNNHead.forward integrates over one control step (input held).
+@register_vector_field(CTRNNCell)
+def _ctrnn_field(cell: CTRNNCell) -> VectorField:
+    # The field CTRNNCell.forward integrates over one control step (input held).
     def rhs(x: torch.Tensor, inputs: torch.Tensor) -> torch.Tensor:
         return cell.scale * torch.tanh(cell.input(inputs) + cell.recurrent(x)) - x
 

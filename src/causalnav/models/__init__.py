@@ -5,11 +5,11 @@ and loading a trained run folder (torch only).
 ``load_run(run_dir) -> LoadedRun`` (policy in eval mode, metadata, ``.flight`` settings).
 """
 
-from causalnav.models import cells as _cells  # noqa: F401  (registers the heads)
+from causalnav.models import cells as _cells  # noqa: F401  (registers the cells)
 from causalnav.models.config import ModelConfig
 from causalnav.models.conv_head import ConvHead, conv_output_shape
 from causalnav.models.policy import Policy, build_model
-from causalnav.models.registry import get_head, model_names, register_model
+from causalnav.models.registry import get_model_spec, model_names, register_model
 from causalnav.models.run import FlightSpec, LoadedRun, load_policy, load_run
 from causalnav.models.runner import Cell, SequenceRunner
 
@@ -26,7 +26,7 @@ __all__ = [
     "SequenceRunner",
     "build_model",
     "conv_output_shape",
-    "get_head",
+    "get_model_spec",
     "load_policy",
     "load_run",
     "model_from_config",

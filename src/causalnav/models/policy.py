@@ -1,6 +1,6 @@
 """``Policy``: conv head + (dropout, linear projection) + one registered cell, run by the runner.
 
-Images are ``float`` in ``[0, 1]``, channels first. Directions are the head's raw 3-vectors in
+Images are ``float`` in ``[0, 1]``, channels first. Directions are the cell's raw 3-vectors in
 the drone's heading frame (not normalised: the cosine loss and the flight loop normalise them).
 ``dt`` is in control steps (1.0 = 50 ms), see :mod:`causalnav.models.runner`.
 """
@@ -15,7 +15,7 @@ from torch import nn
 from causalnav.errors import ConfigError
 from causalnav.models.config import ModelConfig
 from causalnav.models.conv_head import ConvHead
-from causalnav.models.registry import get_head
+from causalnav.models.registry import get_model_spec
 from causalnav.models.runner import SequenceRunner
 
 __all__ = ["Policy", "build_model"]
@@ -27,7 +27,7 @@ class Policy(nn.Module):
     def __init__(self, config: ModelConfig) -> None:
         super().__init__()
         self.config = config
-        spec = get_head(config.name)
+        spec = get_model_spec(config.name)
         self.conv = ConvHead(config.image_size)
         if spec.projected:
             self.features: nn.Module = nn.Sequential(
@@ -39,11 +39,11 @@ class Policy(nn.Module):
         else:
             self.features = nn.Flatten()
             in_features = self.conv.num_features
-        self.runner = SequenceRunner(spec.build(config.head, in_features))
+        self.runner = SequenceRunner(spec.build(config.cell, in_features))
 
     @property
     def cell(self) -> nn.Module:
-        """The head's single-step cell."""
+        """The model's single-step cell (everything after the conv head and the projection)."""
         return self.runner.cell
 
     @property
@@ -121,7 +121,7 @@ class Policy(nn.Module):
 
 
 def build_model(name: str, image_size: int = 128, **overrides: Any) -> Policy:
-    """Build a registered model; ``overrides`` set ModelConfig fields or the head's settings.
+    """Build a registered model; ``overrides`` set ModelConfig fields or the cell's settings.
 
     Example: ``build_model("odernn", 64, solver="rk4")``. Unknown names/keys raise ConfigError.
     """

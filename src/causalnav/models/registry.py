@@ -1,6 +1,6 @@
-"""The model registry: one entry per recurrent (or feed-forward) head, filled by ``@register_model``.
+"""The model registry: one entry per recurrent (or feed-forward) cell, filled by ``@register_model``.
 
-A head is registered with its own frozen config dataclass and a builder
+A cell is registered with its own frozen config dataclass and a builder
 ``build(config, in_features) -> Cell``. :func:`causalnav.models.build_model` combines the shared
 convolutional head with the registered cell into a :class:`~causalnav.models.policy.Policy`.
 """
@@ -16,19 +16,19 @@ from causalnav.errors import unknown_name
 if TYPE_CHECKING:
     from causalnav.models.runner import Cell
 
-__all__ = ["HeadSpec", "get_head", "model_names", "register_model"]
+__all__ = ["ModelSpec", "get_model_spec", "model_names", "register_model"]
 
 
 @dataclass(frozen=True)
-class HeadSpec:
-    """What the registry knows about one head.
+class ModelSpec:
+    """What the registry knows about one model: the cell it puts after the conv head.
 
     Attributes:
         name: registry name saved in every artifact (``"ncp"``, ``"lstm"``, ...).
-        config_cls: the head's frozen config dataclass (all fields have defaults).
+        config_cls: the cell's frozen config dataclass (all fields have defaults).
         build: ``build(config, in_features) -> Cell``.
-        projected: True when the head reads the 64 projected features (flatten, dropout 0.5,
-            linear); False when it reads the flattened conv features directly (the ``cnn`` head).
+        projected: True when the cell reads the 64 projected features (flatten, dropout 0.5,
+            linear); False when it reads the flattened conv features directly (the ``cnn`` cell).
         description: one line for tables and ``--help``.
     """
 
@@ -39,7 +39,7 @@ class HeadSpec:
     description: str = ""
 
 
-_REGISTRY: dict[str, HeadSpec] = {}
+_REGISTRY: dict[str, ModelSpec] = {}
 
 
 def register_model(
@@ -50,14 +50,14 @@ def register_model(
     def decorate(build: Callable[[Any, int], Cell]) -> Callable[[Any, int], Cell]:
         if name in _REGISTRY:
             raise RuntimeError(f"model {name!r} is registered twice")
-        _REGISTRY[name] = HeadSpec(name, config, build, projected, description)
+        _REGISTRY[name] = ModelSpec(name, config, build, projected, description)
         return build
 
     return decorate
 
 
-def get_head(name: str) -> HeadSpec:
-    """The registered head called ``name``; raises ConfigError listing the known names."""
+def get_model_spec(name: str) -> ModelSpec:
+    """The registered model called ``name``; raises ConfigError listing the known names."""
     _ensure_loaded()
     try:
         return _REGISTRY[name]

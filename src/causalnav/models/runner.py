@@ -2,8 +2,8 @@
 
 Time unit: ``dt`` is the elapsed time per step in *control steps* (1.0 = one 50 ms step at
 20 Hz). 1.0 is the default everywhere, which is also ncps' default elapsed time, so our LTC and
-ncps' LTC agree step for step. Continuous-time heads (ncp, odernn, ctgru, cfc) use ``dt``;
-discrete heads (lstm, cnn) ignore it.
+ncps' LTC agree step for step. Continuous-time cells (ncp, odernn, ctgru, cfc) use ``dt``;
+discrete cells (lstm, cnn) ignore it.
 
 State: every cell keeps its state in one tensor ``(B, state_size)`` (an LSTM's ``(h, c)`` is
 concatenated), so the trainer and the flight loop can carry, detach and reset it uniformly.
@@ -20,7 +20,7 @@ __all__ = ["Cell", "SequenceRunner", "as_step_dt", "as_time_dt"]
 
 
 class Cell(nn.Module):
-    """A single-step head: ``(x_t (B, F), h (B, S), dt (B,)) -> (y_t (B, out), h' (B, S))``.
+    """A single-step cell: ``(x_t (B, F), h (B, S), dt (B,)) -> (y_t (B, out), h' (B, S))``.
 
     Subclasses set ``input_size``, ``output_size`` and ``state_size`` and implement
     :meth:`forward`. A cell may override :meth:`forward_sequence` with a fused path for a whole

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from causalnav.errors import ConfigError
+from causalnav.models.config import upgrade_model_dict
 from causalnav.models.run import BEST, CKPT_KEY, LAST, checkpoint_meta, read_checkpoint
 
 __all__ = ["BEST", "CKPT_KEY", "LAST", "check_resume", "checkpoint_meta", "read_checkpoint"]
@@ -27,7 +28,9 @@ def check_resume(meta: dict[str, Any], expected: dict[str, Any], ckpt: Path) -> 
     checks = [
         ("model", meta.get("model"), expected["model"]),
         ("image size", meta.get("image_size"), expected["image_size"]),
-        ("model config", meta.get("model_config"), expected["model_config"]),
+        # a run written before the rename stores the cell settings under "head"
+        ("model config", upgrade_model_dict(meta.get("model_config") or {}),
+         upgrade_model_dict(expected["model_config"])),
         ("dataset", meta.get("dataset", {}).get("dataset_id"), expected["dataset_id"]),
     ]
     checks += [(f"setting {k}", stored_key.get(k), v) for k, v in expected["resume_key"].items()]

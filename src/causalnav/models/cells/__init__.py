@@ -1,4 +1,4 @@
-"""The heads; importing this package registers all of them."""
+"""The cells, one per registered model; importing this package registers all of them."""
 
 from causalnav.models.cells import cfc, cnn, ctgru, lstm, ncp, ode_rnn
 

@@ -1,4 +1,4 @@
-"""``cfc`` head: ncps' closed-form continuous-time cell (beyond the paper), then linear to 3."""
+"""``cfc`` cell: ncps' closed-form continuous-time cell (beyond the paper), then linear to 3."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from causalnav.errors import ConfigError
 from causalnav.models.registry import register_model
 from causalnav.models.runner import Cell
 
-__all__ = ["CfCConfig", "CfCHead"]
+__all__ = ["CfCConfig", "CfCReadoutCell"]
 
 
 @dataclass(frozen=True)
@@ -38,7 +38,7 @@ class CfCConfig:
             raise ConfigError(f"cfc backbone_dropout must be in [0, 1), got {self.backbone_dropout}")
 
 
-class CfCHead(Cell):
+class CfCReadoutCell(Cell):
     """State ``(B, units)``; ``dt`` (control steps) is the CfC's elapsed time."""
 
     def __init__(self, config: CfCConfig, in_features: int) -> None:
@@ -64,4 +64,4 @@ class CfCHead(Cell):
 
 @register_model("cfc", config=CfCConfig, description="CfC, 32 units + linear to 3 (beyond the paper)")
 def build_cfc(config: CfCConfig, in_features: int) -> Cell:
-    return CfCHead(config, in_features)
+    return CfCReadoutCell(config, in_features)

@@ -1,4 +1,4 @@
-"""``cnn`` head: the memory-less baseline, dense 250/25/3 on the flattened conv features."""
+"""``cnn`` cell: the memory-less baseline, dense 250/25/3 on the flattened conv features."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from causalnav.errors import ConfigError
 from causalnav.models.registry import register_model
 from causalnav.models.runner import Cell
 
-__all__ = ["FeedForwardConfig", "FeedForwardHead"]
+__all__ = ["FeedForwardCell", "FeedForwardConfig"]
 
 
 @dataclass(frozen=True)
@@ -33,7 +33,7 @@ class FeedForwardConfig:
             raise ConfigError(f"cnn dropouts must be in [0, 1), got {self.dropout}")
 
 
-class FeedForwardHead(Cell):
+class FeedForwardCell(Cell):
     """No memory: state is ``(B, 0)``; ``dt`` is ignored. A sequence is one batched MLP call."""
 
     def __init__(self, config: FeedForwardConfig, in_features: int) -> None:
@@ -67,4 +67,4 @@ class FeedForwardHead(Cell):
     description="feed-forward baseline: dense 250-25-3 on the conv features",
 )
 def build_cnn(config: FeedForwardConfig, in_features: int) -> Cell:
-    return FeedForwardHead(config, in_features)
+    return FeedForwardCell(config, in_features)

@@ -1,4 +1,4 @@
-"""``ctgru`` head: the continuous-time GRU of Mozer, Kazakov & Lindsey (2017), then linear.
+"""``ctgru`` cell: the continuous-time GRU of Mozer, Kazakov & Lindsey (2017), then linear.
 
 Each unit ``i`` keeps traces ``h[i, k]`` at ``M`` time scales ``tau_k = 10**(k/2)`` (1,
 sqrt(10), 10, ... in control steps). With ``h_i = sum_k h[i, k]`` and inputs ``x``::
@@ -23,7 +23,7 @@ from causalnav.errors import ConfigError
 from causalnav.models.registry import register_model
 from causalnav.models.runner import Cell
 
-__all__ = ["CTGRUConfig", "CTGRUHead"]
+__all__ = ["CTGRUCell", "CTGRUConfig"]
 
 
 @dataclass(frozen=True)
@@ -42,7 +42,7 @@ class CTGRUConfig:
             )
 
 
-class CTGRUHead(Cell):
+class CTGRUCell(Cell):
     """State ``(B, units * M)``; ``dt`` in control steps decays the traces."""
 
     def __init__(self, config: CTGRUConfig, in_features: int) -> None:
@@ -78,4 +78,4 @@ class CTGRUHead(Cell):
 
 @register_model("ctgru", config=CTGRUConfig, description="CT-GRU, 32 units, 8 time scales")
 def build_ctgru(config: CTGRUConfig, in_features: int) -> Cell:
-    return CTGRUHead(config, in_features)
+    return CTGRUCell(config, in_features)

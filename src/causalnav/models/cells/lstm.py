@@ -1,4 +1,4 @@
-"""``lstm`` head: 32 LSTM units then a linear map to 3 (discrete time: ``dt`` is ignored)."""
+"""``lstm`` cell: 32 LSTM units then a linear map to 3 (discrete time: ``dt`` is ignored)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from causalnav.errors import ConfigError
 from causalnav.models.registry import register_model
 from causalnav.models.runner import Cell
 
-__all__ = ["LSTMCellHead", "LSTMConfig"]
+__all__ = ["LSTMConfig", "LSTMReadoutCell"]
 
 
 @dataclass(frozen=True)
@@ -27,7 +27,7 @@ class LSTMConfig:
                 raise ConfigError(f"lstm {key} must be >= 1, got {getattr(self, key)}")
 
 
-class LSTMCellHead(Cell):
+class LSTMReadoutCell(Cell):
     """State ``(B, 2*units)`` = ``[h, c]``. A sequence runs through fused ``nn.LSTM``; a step
     runs the same ``nn.LSTM`` on a length-1 sequence, so both paths share the weights."""
 
@@ -57,4 +57,4 @@ class LSTMCellHead(Cell):
 
 @register_model("lstm", config=LSTMConfig, description="LSTM, 32 units + linear to 3")
 def build_lstm(config: LSTMConfig, in_features: int) -> Cell:
-    return LSTMCellHead(config, in_features)
+    return LSTMReadoutCell(config, in_features)

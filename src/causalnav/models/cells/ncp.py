@@ -1,4 +1,4 @@
-"""``ncp`` and ``wired-cfc`` heads: neurons on the paper's Neural Circuit Policy wiring."""
+"""``ncp`` and ``wired-cfc`` cells: neurons on the paper's Neural Circuit Policy wiring."""
 
 from __future__ import annotations
 
@@ -13,12 +13,12 @@ from causalnav.models.cells.ltc import BACKENDS, LTCCell
 from causalnav.models.registry import register_model
 from causalnav.models.runner import Cell
 
-__all__ = ["NCPConfig", "NCPWiringConfig", "WiredCfCConfig", "WiredCfCHead", "make_wiring"]
+__all__ = ["NCPConfig", "NCPWiringConfig", "WiredCfCConfig", "WiredCfCMotorCell", "make_wiring"]
 
 
 @dataclass(frozen=True)
 class NCPWiringConfig:
-    """The paper's NCP wiring (ncps defaults), shared by the ``ncp`` and ``wired-cfc`` heads.
+    """The paper's NCP wiring (ncps defaults), shared by the ``ncp`` and ``wired-cfc`` cells.
 
     ``inter_neurons`` 12, ``command_neurons`` 32, ``motor_neurons`` 3 (= outputs),
     ``sensory_fanout`` 4, ``inter_fanout`` 4, ``recurrent_command_synapses`` 4, ``motor_fanin``
@@ -116,7 +116,7 @@ def build_ncp(config: NCPConfig, in_features: int) -> Cell:
     )
 
 
-class WiredCfCHead(Cell):
+class WiredCfCMotorCell(Cell):
     """ncps' ``WiredCfCCell``: state ``(B, N)``, output the motor layer ``(B, motor)``.
 
     ``dt`` (control steps) is the CfC's elapsed time.
@@ -140,4 +140,4 @@ class WiredCfCHead(Cell):
     "wired-cfc", config=WiredCfCConfig, description="CfC neurons on the NCP wiring (beyond the paper)"
 )
 def build_wired_cfc(config: WiredCfCConfig, in_features: int) -> Cell:
-    return WiredCfCHead(config, in_features)
+    return WiredCfCMotorCell(config, in_features)

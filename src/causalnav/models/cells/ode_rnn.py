@@ -1,4 +1,4 @@
-"""``odernn`` head: a continuous-time RNN ``dh/dt = s * tanh(W x + U h + b) - h``, then linear.
+"""``odernn`` cell: a continuous-time RNN ``dh/dt = s * tanh(W x + U h + b) - h``, then linear.
 
 Each control step integrates the ODE over ``dt`` (control steps) with the input held, by
 ``torchdiffeq.odeint``: adaptive Dormand-Prince (``dopri5``, the paper's solver) by default, or
@@ -19,7 +19,7 @@ from causalnav.errors import ConfigError
 from causalnav.models.registry import register_model
 from causalnav.models.runner import Cell
 
-__all__ = ["SOLVERS", "CTRNNHead", "ODERNNConfig"]
+__all__ = ["SOLVERS", "CTRNNCell", "ODERNNConfig"]
 
 #: Allowed ``solver`` values: adaptive first, then the fixed-step ones.
 SOLVERS = ("dopri5", "bosh3", "rk4", "midpoint", "euler")
@@ -50,7 +50,7 @@ class ODERNNConfig:
             raise ConfigError(f"odernn rtol and atol must be > 0, got {self.rtol}, {self.atol}")
 
 
-class CTRNNHead(Cell):
+class CTRNNCell(Cell):
     """State ``(B, units)``; output ``(B, 3)`` by a linear readout of the state."""
 
     def __init__(self, config: ODERNNConfig, in_features: int) -> None:
@@ -84,4 +84,4 @@ class CTRNNHead(Cell):
 
 @register_model("odernn", config=ODERNNConfig, description="CT-RNN, 32 units, dopri5 per step")
 def build_odernn(config: ODERNNConfig, in_features: int) -> Cell:
-    return CTRNNHead(config, in_features)
+    return CTRNNCell(config, in_features)

@@ -29,7 +29,7 @@ from lightning.pytorch.strategies import DDPStrategy, Strategy
 
 from causalnav import code_version
 from causalnav.models import build_model
-from causalnav.models.registry import get_head
+from causalnav.models.registry import get_model_spec
 from causalnav.training.baselines import fit_constant
 from causalnav.training.checkpoints import BEST, LAST, check_resume, checkpoint_meta
 from causalnav.training.config import TrainConfig
@@ -101,7 +101,7 @@ def train(config: TrainConfig, *, callbacks: Sequence[pl.Callback] = ()) -> Path
     """
     from causalnav.data.reader import open_dataset
 
-    get_head(config.model)  # unknown model name -> ConfigError listing the known ones
+    get_model_spec(config.model)  # unknown model name -> ConfigError listing the known ones
     # decode and check every episode once, before the first epoch: a corrupt one is skipped
     # with a CorruptEpisodeWarning here instead of failing a read in the middle of an epoch
     dataset = open_dataset(config.data, verify="full")
