@@ -169,7 +169,7 @@ def test_the_reference_is_the_constant_that_does_better_on_validation(tmp_path: 
     _summary(tmp_path, "ncp", 0, best_val_loss=-0.93, test_loss=-0.91, constant_val_loss=-0.92,
              constant_test_loss=-0.95, straight_val_loss=-0.94, straight_test_loss=-0.90)
     table = build_validation_table(tmp_path)
-    cell = table.cells[("static", "forest", "ncp")]
+    cell = table.results[("static", "forest", "ncp")]
     assert cell.references() == ["straight"]
     assert cell.deltas("val") == pytest.approx([0.01]) and cell.deltas("test") == pytest.approx([-0.01])
     assert cell.beats_constant == "can't tell (1 seed)"  # one seed; its Δ on test is the number

@@ -33,9 +33,15 @@ from causalnav.training.paper_numbers import (
     TASK_TITLES,
     WORLD_TITLES,
 )
-from causalnav.training.validation_cells import Cell, _std, read_cells, read_summaries, verdict
+from causalnav.training.validation_results import (
+    ModelResult,
+    _std,
+    read_results,
+    read_summaries,
+    verdict,
+)
 
-__all__ = ["PAPER_VALIDATION", "Cell", "ValidationTable", "build_validation_table",
+__all__ = ["PAPER_VALIDATION", "ModelResult", "ValidationTable", "build_validation_table",
            "read_summaries", "verdict"]
 
 CONSTANT_TITLE = "Best constant (fitted on train)"
@@ -65,29 +71,29 @@ LEGEND = ("val: the best epoch's loss on the validation episodes (which chose th
 
 @dataclass
 class ValidationTable:
-    """All cells found under a runs folder, with the layout of the paper's tables."""
+    """All results found under a runs folder, with the layout of the paper's tables."""
 
-    cells: dict[tuple[str, str, str], Cell] = field(default_factory=dict)
+    results: dict[tuple[str, str, str], ModelResult] = field(default_factory=dict)
 
     def tasks(self) -> list[str]:
-        return _ordered({t for t, _, _ in self.cells}, TASK_ORDER)
+        return _ordered({t for t, _, _ in self.results}, TASK_ORDER)
 
     def worlds(self, task: str) -> list[str]:
-        found = {w for t, w, _ in self.cells if t == task}
+        found = {w for t, w, _ in self.results if t == task}
         if task in PAPER_VALIDATION:
             found |= set(PAPER_WORLDS)
         return _ordered(found, PAPER_WORLDS)
 
     def models(self, task: str) -> list[str]:
-        found = {m for t, _, m in self.cells if t == task}
+        found = {m for t, _, m in self.results if t == task}
         if task in PAPER_VALIDATION:
             found |= set(PAPER_MODELS)
         return _ordered(found, MODEL_ORDER)
 
-    def trained(self, task: str, world: str) -> list[Cell]:
-        """The cells with runs of one task x world, in model order."""
-        return [self.cells[(task, world, m)] for m in self.models(task)
-                if (task, world, m) in self.cells]
+    def trained(self, task: str, world: str) -> list[ModelResult]:
+        """The results with runs of one task x world, in model order."""
+        return [self.results[(task, world, m)] for m in self.models(task)
+                if (task, world, m) in self.results]
 
     def groups(self) -> list[tuple[str, str]]:
         """The (task, world) pairs that have runs."""
@@ -99,9 +105,9 @@ class ValidationTable:
         ``"straight"``) on ``split`` over the distinct datasets of a task x world's runs; None
         when no run recorded it."""
         values: dict[tuple[str, str], float] = {}  # (dataset id, value): one per dataset/split
-        for cell in self.trained(task, world):
-            numbers = getattr(cell, f"{which}_{split}")
-            ids = cell.run_datasets or ("",) * len(numbers)
+        for result in self.trained(task, world):
+            numbers = getattr(result, f"{which}_{split}")
+            ids = result.run_datasets or ("",) * len(numbers)
             for dataset, value in zip(ids, numbers, strict=False):
                 if value is not None:
                     values.setdefault((dataset, f"{value:.9f}"), value)
@@ -121,8 +127,8 @@ class ValidationTable:
         for model in self.models(task):
             row = [MODEL_TITLES.get(model, model)]
             for world in self.worlds(task):
-                cell = self.cells.get((task, world, model))
-                row.append(_format_ours(cell))
+                result = self.results.get((task, world, model))
+                row.append(_format_ours(result))
                 paper = PAPER_VALIDATION.get(task, {}).get(world, {}).get(model)
                 row.append("-" if paper is None else f"{paper[0]:.3f} ± {paper[1]:.3f}")
             rows.append(row)
@@ -139,20 +145,20 @@ class ValidationTable:
         """Header and rows of one task x world: each model (val, test, Δ to the best constant,
         verdict, untrained, paper), then the two constants."""
         rows = []
-        for cell in self.trained(task, world):
-            paper = cell.paper
-            split = cell.verdict_split
+        for result in self.trained(task, world):
+            paper = result.paper
+            split = result.verdict_split
             rows.append([
-                MODEL_TITLES.get(cell.model, cell.model), str(len(cell.losses)),
-                _format_values(cell.losses),
-                _format_values(cell.tests, len(cell.losses)) if cell.tests else "no test split",
-                _format_values(cell.deltas("val"), signed=True),
-                _format_values(cell.deltas("test"), signed=True),
-                f"{cell.beats_constant} [{split}]" if cell.deltas(split) else "-",
-                _format_values([u for u in cell.untrained if u is not None]),
+                MODEL_TITLES.get(result.model, result.model), str(len(result.losses)),
+                _format_values(result.losses),
+                _format_values(result.tests, len(result.losses)) if result.tests else "no test split",
+                _format_values(result.deltas("val"), signed=True),
+                _format_values(result.deltas("test"), signed=True),
+                f"{result.beats_constant} [{split}]" if result.deltas(split) else "-",
+                _format_values([u for u in result.untrained if u is not None]),
                 "-" if paper is None else f"{paper[0]:.3f} ± {paper[1]:.3f}",
             ])
-        refs = {r for cell in self.trained(task, world) for r in cell.references()} - {None}
+        refs = {r for result in self.trained(task, world) for r in result.references()} - {None}
         for title, which in ((CONSTANT_TITLE, "constant"), (STRAIGHT_TITLE, "straight")):
             val, test = self.constant(task, world, "val", which), self.constant(task, world, "test", which)
             if val is None and test is None:
@@ -166,22 +172,22 @@ class ValidationTable:
 
     def sizes(self, task: str, world: str) -> str:
         """What the numbers of a task x world were measured on, in words."""
-        cells = self.trained(task, world)
+        results = self.trained(task, world)
 
         def seen(attr: str, noun: str = "") -> str:
-            values = sorted({v for c in cells for v in getattr(c, attr) if v is not None})
+            values = sorted({v for c in results for v in getattr(c, attr) if v is not None})
             text = "/".join(str(v) for v in values) if values else "?"
             return text + (f" {noun}" + ("" if values == [1] else "s") if noun else "")
 
-        if not any(v is not None for c in cells for v in c.val_windows):
+        if not any(v is not None for c in results for v in c.val_windows):
             return ("val: windows not recorded, no constants and no test numbers: these runs "
                     "were written before this table; train them again (another --out) to get them")
         text = (f"val: {seen('val_windows', 'window')} (stride {seen('val_stride')}) from "
                 f"{seen('val_episodes', 'episode')}")
-        if any(c.tests for c in cells):
+        if any(c.tests for c in results):
             text += (f"; test: {seen('test_windows', 'window')} from "
                      f"{seen('test_episodes', 'held-out episode')}")
-        if not all(c.all_tested for c in cells):
+        if not all(c.all_tested for c in results):
             text += ("; some runs have no test number (a dataset without a test split, written "
                      "before them: re-collect, or train with --test-fraction 0.2; or a run that "
                      "has not ended)")
@@ -204,7 +210,7 @@ class ValidationTable:
             lines += [f"## {TASK_TITLES.get(task, task)}: {WORLD_TITLES.get(world, world)}", ""]
             lines += _markdown_table(header, rows)
             lines += ["", self.sizes(task, world) + ".", ""]
-        unfinished = sum(c.unfinished for c in self.cells.values())
+        unfinished = sum(c.unfinished for c in self.results.values())
         if unfinished:
             lines.append(f"{unfinished} run(s) had not finished all their epochs.")
             lines.append("")
@@ -216,10 +222,10 @@ class ValidationTable:
         rows = []
         for task in self.tasks():
             for world in self.worlds(task):
-                for cell in self.trained(task, world):
-                    paper = cell.paper
-                    tests, dv, dt = cell.tests, cell.deltas("val"), cell.deltas("test")
-                    untrained = [u for u in cell.untrained if u is not None]
+                for result in self.trained(task, world):
+                    paper = result.paper
+                    tests, dv, dt = result.tests, result.deltas("val"), result.deltas("test")
+                    untrained = [u for u in result.untrained if u is not None]
 
                     def mean_of(split: str, which: str, t: str = task, w: str = world) -> str:
                         found = self.constant(t, w, split, which)
@@ -229,14 +235,14 @@ class ValidationTable:
                         return " ".join(sorted({str(v) for v in values if v is not None}))
 
                     rows.append({
-                        "task": task, "world": world, "model": cell.model,
-                        "n_seeds": len(cell.losses),
-                        "seeds": " ".join(str(s) for s in cell.seeds),
-                        "mean": f"{cell.mean:.6f}", "std": f"{cell.std:.6f}",
+                        "task": task, "world": world, "model": result.model,
+                        "n_seeds": len(result.losses),
+                        "seeds": " ".join(str(s) for s in result.seeds),
+                        "mean": f"{result.mean:.6f}", "std": f"{result.std:.6f}",
                         "paper_mean": "" if paper is None else paper[0],
                         "paper_std": "" if paper is None else paper[1],
-                        "unfinished": cell.unfinished,
-                        "datasets": " ".join(cell.datasets),
+                        "unfinished": result.unfinished,
+                        "datasets": " ".join(result.datasets),
                         "test_mean": f"{statistics.fmean(tests):.6f}" if tests else "",
                         "test_std": f"{_std(tests):.6f}" if tests else "",
                         "n_test": len(tests),
@@ -249,14 +255,14 @@ class ValidationTable:
                         "delta_val_std": f"{_std(dv):.6f}" if dv else "",
                         "delta_test_mean": f"{statistics.fmean(dt):.6f}" if dt else "",
                         "delta_test_std": f"{_std(dt):.6f}" if dt else "",
-                        "beats_constant": cell.beats_constant,
-                        "verdict_split": cell.verdict_split if cell.deltas(cell.verdict_split) else "",
-                        "reference": " ".join(sorted({r for r in cell.references() if r})),
-                        "val_windows": joined(cell.val_windows),
-                        "val_episodes": joined(cell.val_episodes),
-                        "val_stride": joined(cell.val_stride),
-                        "test_windows": joined(cell.test_windows),
-                        "test_episodes": joined(cell.test_episodes),
+                        "beats_constant": result.beats_constant,
+                        "verdict_split": result.verdict_split if result.deltas(result.verdict_split) else "",
+                        "reference": " ".join(sorted({r for r in result.references() if r})),
+                        "val_windows": joined(result.val_windows),
+                        "val_episodes": joined(result.val_episodes),
+                        "val_stride": joined(result.val_stride),
+                        "test_windows": joined(result.test_windows),
+                        "test_episodes": joined(result.test_episodes),
                     })
         return rows
 
@@ -311,12 +317,12 @@ def _markdown_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> lis
     return lines + ["| " + " | ".join(row) + " |" for row in rows]
 
 
-def _format_ours(cell: Cell | None) -> str:
-    if cell is None:
+def _format_ours(result: ModelResult | None) -> str:
+    if result is None:
         return "-"
-    if len(cell.losses) == 1:
-        return f"{cell.mean:.3f} (n=1)"
-    return f"{cell.mean:.3f} ± {cell.std:.3f} (n={len(cell.losses)})"
+    if len(result.losses) == 1:
+        return f"{result.mean:.3f} (n=1)"
+    return f"{result.mean:.3f} ± {result.std:.3f} (n={len(result.losses)})"
 
 
 def _format_values(values: Sequence[float], of: int | None = None, signed: bool = False) -> str:
@@ -348,6 +354,6 @@ def _ordered(items: Iterable[str], order: Sequence[str]) -> list[str]:
 
 def build_validation_table(runs_dir: str | Path) -> ValidationTable:
     """Collect the runs under ``runs_dir`` into a :class:`ValidationTable` (see
-    :func:`~causalnav.training.validation_cells.read_cells`); ``DataError`` when the folder holds
+    :func:`~causalnav.training.validation_results.read_results`); ``DataError`` when the folder holds
     no usable run."""
-    return ValidationTable(read_cells(runs_dir))
+    return ValidationTable(read_results(runs_dir))

@@ -1,4 +1,4 @@
-"""The numbers behind the validation table: one :class:`Cell` per (task, world, model), read from
+"""The numbers behind the validation table: one :class:`ModelResult` per (task, world, model), read from
 the runs' ``summary.json`` files, and the verdict "beats constant?".
 """
 
@@ -64,7 +64,7 @@ def verdict(differences: Sequence[float]) -> str:
 
 
 @dataclass(frozen=True)
-class Cell:
+class ModelResult:
     """Our result for one (task, world, model): one entry per seed in every tuple.
 
     ``losses``: best validation loss; ``test_losses``: the best checkpoint's test loss (``None``
@@ -177,8 +177,8 @@ def read_summaries(runs_dir: str | Path) -> list[dict[str, Any]]:
     return summaries
 
 
-def read_cells(runs_dir: str | Path) -> dict[tuple[str, str, str], Cell]:
-    """The runs under ``runs_dir`` as cells keyed by (task, world, model).
+def read_results(runs_dir: str | Path) -> dict[tuple[str, str, str], ModelResult]:
+    """The runs under ``runs_dir`` as results keyed by (task, world, model).
 
     Runs whose best validation loss is missing or not finite (no epoch finished) are skipped;
     summaries written before test splits and constants simply lack those numbers. Raises
@@ -193,7 +193,7 @@ def read_cells(runs_dir: str | Path) -> dict[tuple[str, str, str], Cell]:
     if not groups:
         raise DataError(f"no finished training run under {str(runs_dir)!r} (no summary.json with a "
                         "best validation loss); run causalnav train --out there first")
-    cells: dict[tuple[str, str, str], Cell] = {}
+    results: dict[tuple[str, str, str], ModelResult] = {}
     for key, runs in groups.items():
         runs.sort(key=lambda s: int(s["seed"]))
 
@@ -203,7 +203,7 @@ def read_cells(runs_dir: str | Path) -> dict[tuple[str, str, str], Cell]:
         def counts(name: str, runs: list[dict[str, Any]] = runs) -> tuple[int | None, ...]:
             return tuple(None if s.get(name) is None else int(s[name]) for s in runs)
 
-        cells[key] = Cell(
+        results[key] = ModelResult(
             task=key[0], world=key[1], model=key[2],
             seeds=tuple(int(s["seed"]) for s in runs),
             losses=tuple(float(s["best_val_loss"]) for s in runs),
@@ -217,4 +217,4 @@ def read_cells(runs_dir: str | Path) -> dict[tuple[str, str, str], Cell]:
             val_stride=counts("val_stride"),
             run_datasets=tuple(str(s.get("dataset_id", "")) for s in runs),
         )
-    return cells
+    return results
