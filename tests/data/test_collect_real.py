@@ -59,8 +59,8 @@ def test_expert_episodes_are_stored_with_self_describing_attrs(reference: Path) 
     assert attrs["env_id"] == "causalnav/Forest-v0" and attrs["task"] == "static"
     assert attrs["image_size"] == 32 and attrs["weather"] == "Clear-v0"
     assert attrs["episode_seed"] == ds.entry(0).seed
-    assert {"world", "expert", "camera", "code_version"} <= set(attrs)
-    assert ds.config["expert"]["speed"] == attrs["expert"]["speed"]
+    assert {"world", "pilot_config", "pilot_stats", "camera", "code_version"} <= set(attrs)
+    assert ds.config["expert"]["speed"] == attrs["pilot_config"]["speed"]
 
 
 def test_labels_are_unit_vectors_consistent_with_stored_poses(reference: Path) -> None:

@@ -49,7 +49,7 @@ def test_static_expert_reaches_target(static_run: FlightResult) -> None:
     bearing = np.arctan2(d[:, 1], d[:, 0])
     err = np.angle(np.exp(1j * (ep["command"][:, 3] - bearing)))
     assert np.abs(err[far]).max() < 1e-4
-    assert ep.attrs["expert"]["speed"] == ExpertConfig().speed
+    assert ep.attrs["pilot_config"]["speed"] == ExpertConfig().speed
     assert ep.attrs["world_seed"] == ep.attrs["world"]["seed"]
 
 

@@ -23,6 +23,8 @@ from pathlib import Path
 from typing import Any
 
 from causalnav.data.manifest import (
+    FLIGHT_FN_KEY,
+    LEGACY_FLIGHT_FN_KEY,
     EpisodeEntry,
     episode_seed,
     manifest_path,
@@ -38,10 +40,6 @@ from causalnav.parallel import check_workers, run_jobs
 DEFAULT_FLIGHT_FN = "expert"
 #: What datasets written before the tasks stage store for the same expert (read as "expert").
 LEGACY_DEFAULT_FLIGHT_FN = "causalnav.expert.pilot:fly_expert_episode"
-#: The manifest config's key for ``CollectConfig.flight_fn``; datasets written before the rename
-#: store it as ``"pilot"`` (:data:`LEGACY_FLIGHT_FN_KEY`), and still resume.
-FLIGHT_FN_KEY = "flight_fn"
-LEGACY_FLIGHT_FN_KEY = "pilot"
 
 
 def _env_id(world: str) -> str:

@@ -42,6 +42,9 @@ FORMAT_VERSION = 1
 SPLITS = ("train", "val", "test")
 #: Sub-stream id of the split permutation (``default_rng([seed, SPLIT_STREAM])``).
 SPLIT_STREAM = 0x5B11
+#: The config key of the collection's flight function (``CollectConfig.flight_fn``); datasets
+#: written before the rename store it as ``"pilot"``.
+FLIGHT_FN_KEY, LEGACY_FLIGHT_FN_KEY = "flight_fn", "pilot"
 
 
 @dataclass(frozen=True)
@@ -252,6 +255,16 @@ def write_manifest(root: Path, manifest: Manifest) -> None:
     path = manifest_path(root)
     text = json.dumps(manifest.to_dict(), indent=1, sort_keys=True, allow_nan=False) + "\n"
     write_atomic(path, text, durable=True)
+
+
+def identity_config(config: dict[str, Any]) -> dict[str, Any]:
+    """The manifest ``config`` in the form that identifies the data (dataset ids hash it): keys
+    renamed since keep their first name, so the same collection has the same id whichever
+    causalnav version wrote its manifest."""
+    out = dict(config)
+    if FLIGHT_FN_KEY in out and LEGACY_FLIGHT_FN_KEY not in out:
+        out[LEGACY_FLIGHT_FN_KEY] = out.pop(FLIGHT_FN_KEY)
+    return out
 
 
 def episode_seed(seed: int, slot: int, attempt: int) -> int:

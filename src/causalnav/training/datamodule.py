@@ -29,7 +29,8 @@ class DatasetInfo:
     Attributes:
         path: absolute path of the dataset folder.
         name: the folder's name.
-        dataset_id: ``"sha256:<16 hex>"`` over the manifest config and the episodes' checksums.
+        dataset_id: ``"sha256:<16 hex>"`` over the manifest config (in the form of
+            :func:`causalnav.data.manifest.identity_config`) and the episodes' checksums.
         task: task name (``"static"``, ``"chase"``, ``"hiking"``, ...).
         world: world kind (``"forest"``, ``"neighborhood"``, ...).
         image_size: side of the square images, pixels.
@@ -110,7 +111,7 @@ def read_dataset_info(path: str | os.PathLike[str] | Any, val_fraction: float | 
     ``env_id`` such as ``causalnav/Forest-v0``).
     """
     from causalnav.data.flight import recorded_flight
-    from causalnav.data.manifest import assign_splits
+    from causalnav.data.manifest import assign_splits, identity_config
     from causalnav.data.reader import Dataset, open_dataset
 
     dataset = path if isinstance(path, Dataset) else open_dataset(Path(path).expanduser().resolve())
@@ -128,7 +129,7 @@ def read_dataset_info(path: str | os.PathLike[str] | Any, val_fraction: float | 
     h, w = dataset.image_size
     if h != w:
         raise DataError(f"{root} holds {h}x{w} images; the models take square images")
-    digest = hashlib.sha256(json.dumps(config, sort_keys=True).encode())
+    digest = hashlib.sha256(json.dumps(identity_config(config), sort_keys=True).encode())
     for entry in dataset.entries:
         digest.update(f"{entry.slot}:{entry.checksum}".encode())
     manifest = dataset.manifest
