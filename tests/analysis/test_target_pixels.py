@@ -37,3 +37,17 @@ def test_bad_stride_is_refused() -> None:
     ds = open_dataset(FIXTURES / "v0-static-forest-32")
     with pytest.raises(ConfigError, match="stride=0"):
         target_pixels(ds, stride=0)
+
+
+def test_the_command_prints_the_summary_as_json() -> None:
+    import json
+
+    from typer.testing import CliRunner
+
+    from causalnav.cli.main import app
+
+    result = CliRunner().invoke(app, ["data", "target-pixels", str(FIXTURES / "v0-static-forest-32"),
+                                      "--stride", "20", "--json"])
+    assert result.exit_code == 0, result.output
+    summary = json.loads(result.output.strip().splitlines()[-1])
+    assert summary["episodes"] == 1 and summary["image_size"] == 32 and summary["frames"] >= 5

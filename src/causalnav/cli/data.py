@@ -1,4 +1,4 @@
-"""`causalnav data info|export`: look at a dataset folder."""
+"""`causalnav data info|export|target-pixels`: look at a dataset folder."""
 
 from __future__ import annotations
 
@@ -58,6 +58,32 @@ def export_command(
     written = export_episode(ExportConfig(path=path, episode=episode, out=out, fps=fps,
                                           scale=scale, horizon=horizon))
     typer.echo(f"wrote {written}")
+
+
+@data_app.command("target-pixels")
+def target_pixels_command(
+    path: Annotated[Path, typer.Argument(help="Dataset folder.")],
+    stride: Annotated[int, typer.Option(help="Re-render every STRIDE-th record (and each first one).")] = 10,
+    episodes: Annotated[int | None, typer.Option(help="Only the first N episodes (default: all).")] = None,
+    min_pixels: Annotated[int, typer.Option(help="The share of first frames with at least this many target pixels is reported.")] = 3,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the summary as one JSON line.")] = False,
+) -> None:
+    """How many pixels the target cube covers: at each episode's first frame and over the frames
+    (re-rendered from the stored simulator state with the cube's exact mask)."""
+    import json
+
+    from causalnav.analysis.target_pixels import target_pixels
+    from causalnav.data.reader import open_dataset
+
+    result = target_pixels(open_dataset(path), stride=stride, episodes=episodes)
+    summary = result.summary(min_pixels)
+    if as_json:
+        typer.echo(json.dumps(summary))
+        return
+    for key, value in summary.items():
+        typer.echo(f"  {key:<28} {value:.3g}" if isinstance(value, float) else f"  {key:<28} {value}")
+    typer.echo("  first frames (px @ m): " + ", ".join(
+        f"{p} @ {d:.1f}" for p, d in zip(result.first.tolist(), result.first_distance.tolist(), strict=True)))
 
 
 def register(app: typer.Typer) -> None:
