@@ -43,8 +43,8 @@ def steps_per_s(steps: int, repeats: int, size: int = SIZE, model: str = "ncp") 
     import gymnasium as gym
     import torch
 
-    from causalnav.evaluation.pilots import PolicyPilot
     from causalnav.models import build_model
+    from causalnav.pilots import PolicyPilot
 
     torch.set_num_threads(1)
     torch.manual_seed(0)

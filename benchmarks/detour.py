@@ -51,8 +51,8 @@ def _env(world: str, task: str, image_size: int) -> Any:
 def fly(job: tuple[str, int, int]) -> list[tuple[str, str, int, str, str, int, float]]:
     """Both tasks, every pilot, one start: rows (task, world, seed, pilot, reason, steps, s)."""
     import causalnav  # noqa: F401  (headless rendering before mujoco loads)
-    from causalnav.evaluation.pilots import ForwardPilot, StraightPilot
     from causalnav.expert import ExpertPilot
+    from causalnav.pilots import ForwardPilot, StraightPilot
     from causalnav.tasks import rollout
     from causalnav.tasks.rollout import PLACEMENT_FAILURES
 

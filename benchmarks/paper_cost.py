@@ -64,7 +64,7 @@ def project(preset: Any, per: dict[str, Any], out: Path) -> dict[str, float]:
     from causalnav.data.collect import CollectConfig
     from causalnav.data.windows import window_starts
     from causalnav.evaluation.cells import resolve_cells
-    from causalnav.evaluation.evaluate import flown_as
+    from causalnav.evaluation.folders import flown_as
     from causalnav.reproduce.pipeline import TRAINED_ON, Plan
     from causalnav.training import TrainConfig
 

@@ -25,10 +25,13 @@ RULES: dict[str, tuple[set[str], set[str]]] = {
     "weather": (set(), set()),
     "planning": (set(), set()),
     "sim": ({"worlds", "weather", "tasks.protocol"}, set()),
-    "tasks": ({"planning"}, set()),
+    # tasks type their env with the contract (sim.contract: numpy only), nothing else of sim
+    "tasks": ({"planning", "sim.contract"}, set()),
     "models": (set(), {"lightning", "pytorch_lightning"}),
     "expert": ({"planning", "tasks"}, set()),
     "data": ({"sim", "tasks", "expert", "weather", "worlds"}, set()),
+    # the learner as a pilot and the baselines: what evaluation, DAgger and analysis all fly
+    "pilots": ({"tasks", "models", "expert", "sim.contract"}, {"lightning", "pytorch_lightning"}),
 }
 
 
@@ -95,3 +98,4 @@ def test_models_and_a_loaded_run_do_not_import_lightning() -> None:
             "print(any(m.split('.')[0] in ('lightning', 'pytorch_lightning') for m in sys.modules))")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert done.stdout.strip() == "False"
+

@@ -15,6 +15,7 @@ from causalnav.data.store import DatasetWriter
 from causalnav.data.synthetic import make_synthetic_episode, write_synthetic_dataset
 from causalnav.data.windows import WindowDataset
 from causalnav.errors import ConfigError, DataError
+from causalnav.models.inputs import frames_to_input
 
 
 @pytest.fixture(scope="module")
@@ -24,7 +25,7 @@ def dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_items_have_the_documented_shapes_and_ranges(dataset: Path) -> None:
-    ds = WindowDataset(dataset, "train", window=64)
+    ds = WindowDataset(dataset, "train", window=64, transform=frames_to_input)
     images, labels = ds[0]
     assert images.shape == (64, 3, 16, 16) and images.dtype == torch.float32
     assert labels.shape == (64, 3) and labels.dtype == torch.float32

@@ -12,9 +12,9 @@ import torch
 
 from causalnav.errors import ConfigError, DataError
 from causalnav.evaluation import EvalConfig, evaluate, make_pilot, read_records, trial_seeds
-from causalnav.evaluation.evaluate import EVAL_SEED_OFFSET, EVAL_WORLD_OFFSET
-from causalnav.evaluation.pilots import PROTOCOL_FREE, ProtocolMismatchWarning, TaskMismatchWarning
+from causalnav.evaluation.config import EVAL_SEED_OFFSET, EVAL_WORLD_OFFSET
 from causalnav.evaluation.table import build_closed_loop_table
+from causalnav.pilots import PROTOCOL_FREE, ProtocolMismatchWarning, TaskMismatchWarning
 
 
 def cell(out: Path, pilot: str, protocol: str = "paper", name: str = "static-clear") -> Path:

@@ -11,8 +11,8 @@ import pytest
 
 import causalnav  # noqa: F401  (headless rendering, env ids, tasks)
 from causalnav.errors import ConfigError
-from causalnav.evaluation.pilots import StraightPilot
 from causalnav.expert import ExpertPilot
+from causalnav.pilots import StraightPilot
 from causalnav.planning.planner import plan_path
 from causalnav.tasks import DetourConfig, DetourTask, make_task, rollout
 from causalnav.tasks.base import in_frustum

@@ -16,6 +16,7 @@ from typer.testing import CliRunner
 
 from causalnav.cli.main import app
 from causalnav.data.windows import WindowDataset
+from causalnav.models.inputs import frames_to_input
 from causalnav.training import TrainConfig, build_validation_table, cosine_terms, load_policy, train
 from causalnav.training.baselines import fit_constant
 from causalnav.training.validation_table import CONSTANT_TITLE, STRAIGHT_TITLE, verdict
@@ -54,8 +55,8 @@ def test_summary_holds_test_and_constant_numbers_measured_on_the_same_windows(
     run_dir = out / "static-forest" / "cnn" / "seed0"
     s = json.loads((run_dir / "summary.json").read_text())
     stride = s["val_stride"]
-    val = WindowDataset(data, "val", window=WINDOW, stride=stride)
-    test = WindowDataset(data, "test", window=WINDOW, stride=stride)
+    val = WindowDataset(data, "val", window=WINDOW, stride=stride, transform=frames_to_input)
+    test = WindowDataset(data, "test", window=WINDOW, stride=stride, transform=frames_to_input)
     assert set(val.episodes).isdisjoint(test.episodes)
     assert (s["val_windows"], s["val_episodes"]) == (len(val), 1)
     assert (s["test_windows"], s["test_episodes"], s["test_split"]) == (len(test), 1, True)

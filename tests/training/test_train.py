@@ -17,6 +17,7 @@ import torch
 
 from causalnav.data.windows import WindowDataset
 from causalnav.models import MODEL_NAMES
+from causalnav.models.inputs import frames_to_input
 from causalnav.training import TrainConfig, cosine_terms, load_policy, load_run, train
 from causalnav.training.checkpoints import read_checkpoint
 
@@ -150,7 +151,7 @@ def test_sigkilled_run_resumes_to_the_same_weights(
 
 
 def _val_loss(policy: torch.nn.Module, dataset: Path, window: int, stride: int) -> float:
-    windows = WindowDataset(dataset, "val", window=window, stride=stride)
+    windows = WindowDataset(dataset, "val", window=window, stride=stride, transform=frames_to_input)
     total, count = torch.zeros(()), torch.zeros(())
     with torch.no_grad():
         for i in range(len(windows)):

@@ -66,8 +66,9 @@ def as_image_batch(policy: Policy, images: ImageBatch) -> torch.Tensor:
                     + ("; add a batch axis with images[None]" if images.ndim == 3 else "")
                 )
             _check_size(policy, images.shape[1], images.shape[2])
-            batch = torch.from_numpy(np.ascontiguousarray(images)).permute(0, 3, 1, 2)
-            tensor = batch.to(torch.float32).div_(255.0)
+            from causalnav.models.inputs import frames_to_input
+
+            tensor = frames_to_input(images)  # the policy's own recipe (training, the pilot)
         elif np.issubdtype(images.dtype, np.floating):
             tensor = torch.from_numpy(np.ascontiguousarray(images))
         else:

@@ -40,17 +40,6 @@ DEFAULT_PILOT = "expert"
 LEGACY_DEFAULT_PILOT = "causalnav.expert.pilot:fly_expert_episode"
 
 
-def _env_id(world: str) -> str:
-    from causalnav.sim.registry import ENV_WORLDS
-
-    by_world = {w: env_id for env_id, w in ENV_WORLDS.items()}
-    if world in by_world:
-        return by_world[world]
-    if world in ENV_WORLDS:
-        return world
-    raise ConfigError(f"unknown world {world!r}; known worlds: {', '.join(sorted(by_world))}")
-
-
 def _resolve_weather(name: str) -> str:
     from causalnav.weather import resolve_weather_name
 
@@ -140,7 +129,9 @@ class CollectConfig:
             raise ConfigError(f"image_size={self.image_size}; use an even size >= 8 px (64, 128, 256)")
         validate_split_settings(self.val_fraction, self.test_fraction)
         object.__setattr__(self, "out", Path(self.out))
-        object.__setattr__(self, "env_id", _env_id(self.world))
+        from causalnav.sim.registry import env_id_for
+
+        object.__setattr__(self, "env_id", env_id_for(self.world))
         from causalnav.sim.registry import check_workers_for
 
         check_workers_for(self.env_id, self.workers)
@@ -212,23 +203,41 @@ class SlotResult:
     seconds: float
 
 
+def _attempt_flier(job: SlotJob) -> Callable[[int], Any]:
+    """What attempt ``j`` of ``job``'s slot flies: the expert on this process's env (kept across
+    slots, :func:`causalnav.sim.registry.cached_env`), or the ``module:function`` pilot."""
+    if job.pilot != DEFAULT_PILOT:
+        fly = _pilot(job.pilot)
+        return lambda attempt: fly(job.env_id, job.task, episode_seed(job.seed, job.slot, attempt),
+                                   weather=job.weather, image_size=job.image_size, expert=job.expert)
+    from causalnav.data.record import expert_steps, record_expert_flight
+    from causalnav.expert import ExpertConfig
+    from causalnav.sim.registry import cached_env
+
+    expert = job.expert if isinstance(job.expert, ExpertConfig) else ExpertConfig.from_dict(_as_dict(job.expert))
+    env = cached_env(job.env_id, task=job.task, weather=job.weather, image_size=job.image_size,
+                     max_steps=expert_steps(expert))
+    return lambda attempt: record_expert_flight(env, job.env_id, episode_seed(job.seed, job.slot, attempt),
+                                                expert=expert, weather=job.weather,
+                                                image_size=job.image_size)
+
+
 def fly_slot(job: SlotJob) -> SlotResult:
-    """Fly attempts 0.. of ``job.slot`` until one is kept; write it; return the result."""
-    fly = _pilot(job.pilot)
+    """Fly attempts 0.. of ``job.slot`` (episode seed ``episode_seed(seed, slot, attempt)``)
+    until one is kept (:func:`causalnav.tasks.engine.fly_attempts`); write it; return the result."""
+    from causalnav.tasks.engine import fly_attempts
+
     start = time.perf_counter()
-    reasons: list[str] = []
-    for attempt in range(job.max_attempts):
-        ep_seed = episode_seed(job.seed, job.slot, attempt)
-        result = fly(job.env_id, job.task, ep_seed, weather=job.weather,
-                     image_size=job.image_size, expert=job.expert)
-        reasons.append(str(result.reason))
-        if result.episode is not None:
-            entry = write_episode_group(Path(job.root), job.slot, result.episode, seed=ep_seed,
-                                        attempt=attempt, split=job.split,
-                                        failures=tuple(reasons[:-1]))
-            return SlotResult(job.slot, entry, tuple(reasons), result.episode.image_size,
-                              time.perf_counter() - start)
-    return SlotResult(job.slot, None, tuple(reasons), None, time.perf_counter() - start)
+    flown = fly_attempts(_attempt_flier(job), keep=lambda r: r.episode is not None,
+                         max_attempts=job.max_attempts)
+    reasons = tuple(str(r.reason) for r in flown.tried)
+    if flown.kept is None or flown.kept.episode is None or flown.attempt is None:
+        return SlotResult(job.slot, None, reasons, None, time.perf_counter() - start)
+    episode = flown.kept.episode
+    entry = write_episode_group(Path(job.root), job.slot, episode,
+                                seed=episode_seed(job.seed, job.slot, flown.attempt),
+                                attempt=flown.attempt, split=job.split, failures=reasons[:-1])
+    return SlotResult(job.slot, entry, reasons, episode.image_size, time.perf_counter() - start)
 
 
 def _failure(config: CollectConfig, result: SlotResult) -> ConfigError:

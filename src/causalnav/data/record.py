@@ -1,21 +1,29 @@
 """Recording flights: the rollout loop plus :class:`EpisodeRecorder` is how a dataset episode is made.
 
-:func:`fly_expert_episode` flies the expert pilot on one seeded episode through
-:func:`causalnav.tasks.rollout` and returns a :class:`FlightResult` whose ``episode`` (an
+:func:`record_expert_flight` flies the expert pilot on one seeded episode of an env through
+the episode engine (:func:`causalnav.tasks.engine.fly_episode`) and returns a :class:`FlightResult` whose ``episode`` (an
 :class:`~causalnav.data.schema.Episode` at the env's control rate) is set only when the task
-succeeded. The same recorder can be attached to any pilot's rollout.
+succeeded; :func:`fly_expert_episode` does the same in a fresh env. The same recorder can be
+attached to any pilot's flight.
 """
 
 from __future__ import annotations
 
 import copy
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from causalnav.data.schema import ARRAY_NAMES, Episode
-from causalnav.errors import ConfigError, unknown_name
+from causalnav.errors import ConfigError
+
+if TYPE_CHECKING:
+    import gymnasium as gym
+
+    from causalnav.expert import ExpertConfig
+    from causalnav.sim.contract import FlightEnv
+    from causalnav.tasks.protocol import Task
 
 
 @dataclass
@@ -43,7 +51,7 @@ class EpisodeRecorder:
     def __init__(self) -> None:
         self.rows: dict[str, list[np.ndarray]] = {k: [] for k in ARRAY_NAMES}
 
-    def on_step(self, env: Any, obs: dict[str, np.ndarray], info: dict[str, Any],
+    def on_step(self, env: FlightEnv, obs: dict[str, np.ndarray], info: dict[str, Any],
                 action: np.ndarray) -> None:
         r = self.rows
         task = env.task
@@ -66,7 +74,7 @@ class EpisodeRecorder:
         return {k: np.stack(v) for k, v in self.rows.items()}
 
 
-def episode_attrs(env: Any, env_id: str, *, weather: str, weather_intensity: float, seed: int,
+def episode_attrs(env: FlightEnv, env_id: str, *, weather: str, weather_intensity: float, seed: int,
                   image_size: int, pilot_config: dict[str, Any], reason: str,
                   stats: dict[str, Any]) -> dict[str, Any]:
     """The attributes every recorded episode carries (env, world, task, weather, seeds, camera,
@@ -93,66 +101,75 @@ def episode_attrs(env: Any, env_id: str, *, weather: str, weather_intensity: flo
     }
 
 
-def make_flight_env(env_id: str, task: Any, *, weather: str = "Clear-v0", weather_intensity: float = 1.0,
-                    image_size: int = 128, max_episode_steps: int | None = None) -> Any:
-    """``gymnasium.make(env_id, ...)`` for one flight; ``ConfigError`` for an unknown env id."""
-    import gymnasium as gym
+def make_flight_env(env_id: str, task: str | Task, *, weather: str = "Clear-v0", weather_intensity: float = 1.0,
+                    image_size: int = 128, max_episode_steps: int | None = None) -> gym.Env[dict[str, Any], Any]:
+    """:func:`causalnav.sim.make_env` under its older name (kept for scripts that call it)."""
+    from causalnav.sim import make_env
 
-    import causalnav.sim.registry  # noqa: F401  (registers the env ids with gymnasium)
+    return make_env(env_id, task=task, weather=weather, intensity=weather_intensity,
+                    image_size=image_size, max_steps=max_episode_steps)
 
-    if env_id not in gym.registry:
-        raise unknown_name("env id", env_id, [k for k in gym.registry if k.startswith("causalnav/")])
-    kwargs: dict[str, Any] = {}
-    if max_episode_steps is not None:
-        kwargs["max_episode_steps"] = max_episode_steps
-    return gym.make(env_id, weather=weather, intensity=float(weather_intensity),
-                    image_size=image_size, task=task, **kwargs)
+
+def expert_steps(expert: ExpertConfig) -> int:
+    """Control steps of an expert flight: its ``timeout_s`` at the control rate."""
+    from causalnav.sim.contract import CONTROL_RATE_HZ
+
+    return round(expert.timeout_s * CONTROL_RATE_HZ)
+
+
+def record_expert_flight(env: gym.Env[dict[str, Any], Any], env_id: str, seed: int, *,
+                         expert: ExpertConfig, weather: str = "Clear-v0",
+                         image_size: int = 128, weather_intensity: float = 1.0) -> FlightResult:
+    """Fly a fresh expert with ``expert`` settings on ``env`` (made with ``env_id``, its task,
+    weather and image size; reused across episodes) reset with ``seed``, recording every step
+    (:func:`causalnav.tasks.engine.fly_episode` with an :class:`EpisodeRecorder`)."""
+    from causalnav.expert import ExpertPilot
+    from causalnav.tasks.engine import fly_episode
+
+    flight = fly_episode(env, ExpertPilot(expert), int(seed), observers=[EpisodeRecorder()])
+    outcome, (recorder,) = flight.outcome, flight.observers
+    if not flight.placed:  # the placement failed: no flight
+        return FlightResult(None, outcome.reason, 0, {})
+    stats = dict(outcome.stats, steps=outcome.steps)
+    if not outcome.success:
+        return FlightResult(None, outcome.reason, outcome.steps, stats)
+    attrs = episode_attrs(env.unwrapped, env_id, weather=weather, weather_intensity=weather_intensity,
+                          seed=seed, image_size=image_size, pilot_config=expert.to_dict(),
+                          reason=outcome.reason, stats=stats)
+    return FlightResult(Episode(recorder.arrays(), attrs).validate(), outcome.reason, outcome.steps, stats)
 
 
 def fly_expert_episode(
     env_id: str,
-    task: Any,
+    task: str | Task,
     seed: int,
     *,
     weather: str = "Clear-v0",
     image_size: int = 128,
-    expert: Any = None,
+    expert: ExpertConfig | dict[str, Any] | None = None,
     weather_intensity: float = 1.0,
 ) -> FlightResult:
     """Fly the expert on ``task`` (a registered name or a task object, copied) in a fresh
-    ``gymnasium.make(env_id, weather=..., image_size=..., task=...)`` env reset with ``seed``,
-    recording every step.
+    ``make_env(env_id, task=..., weather=..., image_size=...)`` env reset with ``seed``,
+    recording every step (:func:`record_expert_flight`).
 
-    Deterministic: the same arguments give the same episode, bit for bit. ``expert`` is an
-    ``ExpertConfig``, its dict, or None for the defaults; ``weather_intensity`` scales the
-    weather (1 = nominal). The expert's ``timeout_s`` limits the flight.
+    Deterministic: the same arguments give the same episode, bit for bit, whether the env is
+    fresh (here) or reused (collection). ``expert`` is an ``ExpertConfig``, its dict, or None for
+    the defaults; ``weather_intensity`` scales the weather (1 = nominal). The expert's
+    ``timeout_s`` limits the flight.
     """
-    from causalnav.expert import ExpertConfig, ExpertPilot
-    from causalnav.tasks import NavTask, make_task, rollout
+    from causalnav.expert import ExpertPilot
+    from causalnav.sim import make_env
+    from causalnav.tasks import NavTask, make_task
 
-    pilot = ExpertPilot(expert)
-    cfg: ExpertConfig = pilot.cfg
+    cfg = ExpertPilot(expert).cfg
     task_obj = make_task(task) if isinstance(task, str) else copy.deepcopy(task)
     if not isinstance(task_obj, NavTask):
         raise ConfigError(f"task {task!r} is not one of causalnav's tasks (causalnav.tasks)")
-    from causalnav.sim.registry import CONTROL_RATE_HZ
-
-    env = make_flight_env(env_id, task_obj, weather=weather, weather_intensity=weather_intensity,
-                          image_size=image_size,
-                          max_episode_steps=round(cfg.timeout_s * CONTROL_RATE_HZ))
+    env = make_env(env_id, task=task_obj, weather=weather, intensity=weather_intensity,
+                   image_size=image_size, max_steps=expert_steps(cfg))
     try:
-        u = env.unwrapped
-        recorder = EpisodeRecorder()
-        outcome = rollout(env, pilot, seed=int(seed), observers=[recorder])
-        if task_obj.failure is not None and outcome.steps == 0:  # the placement failed: no flight
-            return FlightResult(None, outcome.reason, 0, {})
-        stats = dict(outcome.stats, steps=outcome.steps)
-        if not outcome.success:
-            return FlightResult(None, outcome.reason, outcome.steps, stats)
-        attrs = episode_attrs(u, env_id, weather=weather, weather_intensity=weather_intensity,
-                              seed=seed, image_size=image_size, pilot_config=cfg.to_dict(),
-                              reason=outcome.reason, stats=stats)
-        return FlightResult(Episode(recorder.arrays(), attrs).validate(), outcome.reason,
-                            outcome.steps, stats)
+        return record_expert_flight(env, env_id, seed, expert=cfg, weather=weather,
+                                    image_size=image_size, weather_intensity=weather_intensity)
     finally:
         env.close()

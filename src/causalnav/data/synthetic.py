@@ -15,7 +15,7 @@ import numpy as np
 from causalnav.data.manifest import episode_seed
 from causalnav.data.schema import Episode
 from causalnav.data.store import DatasetWriter
-from causalnav.sim.registry import CONTROL_RATE_HZ
+from causalnav.sim.contract import CONTROL_RATE_HZ
 
 SYNTHETIC_ENV_ID = "causalnav/Synthetic-v0"
 

@@ -1,7 +1,10 @@
 """Training windows: :class:`WindowDataset` cuts episodes into windows of ``window + 1`` records.
 
-Item ``i`` is ``(images float32 (window, 3, H, W) in [0, 1], labels float32 (window, 3))`` where
-label j is the unit direction of ``p(s+j+1) - p(s+j)`` in the heading frame of record ``s+j``
+Item ``i`` is ``(images, labels float32 (window, 3))``: ``images`` are the window's uint8 frames
+``(window, H, W, 3)`` turned into the model input by ``transform`` (the policy's own recipe,
+:func:`causalnav.models.inputs.frames_to_input`, which training passes: ``float32 (window, 3, H,
+W)`` in [0, 1]; data does not import the models), or the uint8 frames as a tensor without one.
+Label j is the unit direction of ``p(s+j+1) - p(s+j)`` in the heading frame of record ``s+j``
 (see :mod:`causalnav.data.labels`; hovering records carry the previous label). Windows start
 every ``stride`` records (default 1: dense windows; the paper took one window per run). The split
 (``train``, ``val``, and ``test`` in datasets that hold one out) is by episode and seeded: by
@@ -12,6 +15,7 @@ from __future__ import annotations
 
 import logging
 import os
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -49,6 +53,9 @@ class WindowDataset(TorchDataset[tuple[torch.Tensor, torch.Tensor]]):
             episode, seeded; ``None`` keeps the stored value).
         in_memory: load the split's images into RAM once (small datasets; fastest).
         verify: episode checks when opening (see :func:`open_dataset`).
+        transform: uint8 frames ``(window, H, W, 3)`` (numpy) -> the images of an item; the
+            model's input is :func:`causalnav.models.inputs.frames_to_input`. None: the uint8
+            frames as a tensor ``(window, H, W, 3)``.
 
     Raises ``DataError`` when no episode of the split has ``window + 1`` records. Episodes that
     are too short, or in which the drone never moves, are left out (logged).
@@ -66,6 +73,7 @@ class WindowDataset(TorchDataset[tuple[torch.Tensor, torch.Tensor]]):
         split_seed: int | None = None,
         in_memory: bool = False,
         verify: Verify = "quick",
+        transform: Callable[[np.ndarray], torch.Tensor] | None = None,
     ) -> None:
         if split not in SPLITS:
             raise ConfigError(f"split={split!r}; use one of {list(SPLITS)}")
@@ -76,6 +84,7 @@ class WindowDataset(TorchDataset[tuple[torch.Tensor, torch.Tensor]]):
             raise ConfigError(f"stride={stride!r}; use a positive number of records, e.g. 1 or 64")
         self.dataset: Dataset = path if isinstance(path, Dataset) else open_dataset(path, verify=verify)
         self.split, self.window, self.stride = split, window, stride
+        self.transform = transform
         self.slots = self._split_slots(val_fraction, test_fraction, split_seed)
         if split == "test" and not self.slots:
             raise DataError(
@@ -157,10 +166,8 @@ class WindowDataset(TorchDataset[tuple[torch.Tensor, torch.Tensor]]):
             frames = self._images[slot][start:stop]
         else:
             frames = self.dataset.read(slot, IMAGE, start, stop)
-        # one pass uint8 (T, H, W, 3) -> float32 (T, 3, H, W), then an in-place scale
-        images = torch.empty((frames.shape[0], 3, *frames.shape[1:3]), dtype=torch.float32)
-        images.copy_(torch.from_numpy(np.ascontiguousarray(frames)).permute(0, 3, 1, 2))
-        images.div_(255.0)
+        frames = np.ascontiguousarray(frames)
+        images = self.transform(frames) if self.transform is not None else torch.from_numpy(frames)
         labels = torch.from_numpy(self._labels[slot][start:stop].copy())
         return images, labels
 

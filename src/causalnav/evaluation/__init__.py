@@ -1,12 +1,15 @@
-"""causalnav.evaluation: the closed-loop stage. Pilots (a trained run, the expert, the blind
-baselines ``straight`` and ``forward``), cells (a task under a weather), trials flown through
-the one rollout loop into an evaluation folder, and the closed-loop success table."""
+"""causalnav.evaluation: the closed-loop stage. Cells (:class:`EvalCell`: a task under a
+weather), the pilots of :mod:`causalnav.pilots` (a trained run, the expert, the blind baselines
+``straight`` and ``forward``) flown trial by trial through the one episode engine into an
+evaluation folder, and the closed-loop success table."""
 
 from __future__ import annotations
 
-from causalnav.evaluation.cells import CELL_SETS, PAPER_CELLS, Cell, resolve_cells
-from causalnav.evaluation.evaluate import EvalConfig, evaluate, read_records, trial_seeds
-from causalnav.evaluation.pilots import (
+from causalnav.evaluation.cells import CELL_SETS, PAPER_CELLS, EvalCell, resolve_cells
+from causalnav.evaluation.config import EvalConfig, trial_seeds
+from causalnav.evaluation.evaluate import evaluate
+from causalnav.evaluation.folders import read_records
+from causalnav.pilots import (
     BASELINES,
     PROTOCOLS,
     ForwardPilot,
@@ -20,7 +23,7 @@ __all__ = [
     "CELL_SETS",
     "PAPER_CELLS",
     "PROTOCOLS",
-    "Cell",
+    "EvalCell",
     "EvalConfig",
     "ForwardPilot",
     "PolicyPilot",

@@ -47,8 +47,9 @@ PAPER_N = 50
 
 
 @dataclass(frozen=True)
-class Cell:
-    """One closed-loop cell: ``task`` (a registered task name) under ``weather`` (an id)."""
+class EvalCell:
+    """One closed-loop evaluation cell: ``task`` (a registered task name) under ``weather`` (an
+    id), flown in the evaluation's world. (Not a model's recurrent cell.)"""
 
     task: str
     weather: str
@@ -66,8 +67,8 @@ class Cell:
         return f"{self.task}-{weather_short_names().get(self.weather, self.weather)}"
 
     @classmethod
-    def parse(cls, name: str) -> Cell:
-        """``"static-fog"`` -> ``Cell("static", "Fog-v0")``; ``ConfigError`` for an unknown one."""
+    def parse(cls, name: str) -> EvalCell:
+        """``"static-fog"`` -> ``EvalCell("static", "Fog-v0")``; ``ConfigError`` for an unknown one."""
         short = weather_short_names()
         for wid, alias in sorted(short.items(), key=lambda kv: -len(kv[1])):
             if name.endswith("-" + alias):
@@ -77,12 +78,12 @@ class Cell:
                           f"{', '.join(CELL_SETS)}")
 
 
-def resolve_cells(items: list[str] | tuple[str, ...]) -> list[Cell]:
+def resolve_cells(items: list[str] | tuple[str, ...]) -> list[EvalCell]:
     """Cell names and set names (``paper``, ``table4``, ``detour``) -> cells, in order, unique."""
-    cells: list[Cell] = []
+    cells: list[EvalCell] = []
     for item in items:
         for name in (CELL_SETS.get(item) or (item,)):
-            cell = Cell.parse(name)
+            cell = EvalCell.parse(name)
             if cell not in cells:
                 cells.append(cell)
     if not cells:

@@ -19,9 +19,9 @@ from typing import Any
 
 from causalnav.errors import DataError
 from causalnav.evaluation.cells import PAPER_CELLS, PAPER_N, PAPER_SUCCESS
-from causalnav.evaluation.evaluate import RECORDS_FILE, SETTINGS_FILE, read_records
-from causalnav.evaluation.pilots import BASELINES
+from causalnav.evaluation.folders import RECORDS_FILE, SETTINGS_FILE, read_records
 from causalnav.evaluation.stats import wilson_interval
+from causalnav.pilots import BASELINES
 
 PILOT_ORDER = ("expert", "straight", "forward", "cnn", "lstm", "odernn", "ctgru", "ncp", "cfc", "wired-cfc")
 TITLES = {"expert": "Expert (ceiling)", "straight": "Straight at target (blind)",

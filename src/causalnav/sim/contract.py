@@ -1,5 +1,9 @@
 """What every causalnav env backend shares (numpy only: the MuJoCo env and AirSim-v0 use it).
 
+- :data:`CONTROL_RATE_HZ`: the control (and recording) rate of every env;
+- :class:`FlightEnv`: the env interface that tasks, pilots and the recorder use (a
+  ``typing.Protocol``: any backend that has these members can host them), with :class:`Camera`
+  and the ``info`` entries :data:`INFO_KEYS`;
 - :class:`Frame`: one camera frame, RGB + metric depth (+ segmentation on request);
 - :func:`check_action`: the action contract, ``(vx, vy, vz m/s world, yaw rad)``;
 - :func:`check_image_size`: a square image side the cameras render.
@@ -8,11 +12,145 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from causalnav.errors import ConfigError
+
+if TYPE_CHECKING:
+    from causalnav.tasks.protocol import Task
+
+#: The control (and recording) rate of every causalnav env, Hz: one ``env.step`` is 50 ms.
+CONTROL_RATE_HZ = 20
+
+#: What ``info`` holds after ``reset`` and every ``step``: ``position`` (3,) world m,
+#: ``quaternion`` (4,) w x y z, ``velocity`` (3,) world m/s, ``yaw`` rad, ``collision`` bool,
+#: ``step`` (control steps since reset), ``time`` (simulated s), ``world_seed`` (None without a
+#: procedural world), ``episode_seed``; the task adds its own entries (``task``, ``phase``,
+#: ``success``, ``task_failure``, ``distance`` m, ``marker`` (3,) world m, see
+#: :mod:`causalnav.tasks`) and ``target`` (3,) while a target marker is shown.
+INFO_KEYS = ("position", "quaternion", "velocity", "yaw", "collision", "step", "time", "world_seed",
+             "episode_seed")
+
+
+@runtime_checkable
+class Camera(Protocol):
+    """The forward camera as tasks and pilots see it."""
+
+    #: image side, px (square images)
+    size: int
+
+    def intrinsics(self) -> np.ndarray:
+        """Pinhole matrix K (3, 3) in px."""
+        ...
+
+
+@runtime_checkable
+class FlightEnv(Protocol):
+    """The unwrapped env as tasks, pilots and the recorder use it (``env.unwrapped``).
+
+    ``CausalNavEnv`` (MuJoCo) and ``AirSimEnv`` (Cosys-AirSim) both satisfy it. Positions are
+    world frame, metres (z up); angles radians. Ground truth (``world``: occupancy, clearance) is
+    for placing the start and for reports only, never for a pilot; it is None where the backend
+    has none (``procedural_world`` False: the seed only places the start).
+    """
+
+    #: the task the env was made with (None: no task)
+    task: Task | None
+    #: ground truth of a procedural world (``World``), or None
+    world: Any
+    #: seed of the loaded world, None without a procedural world
+    world_seed: int | None
+    #: seed of the current episode (``reset(seed=...)``)
+    episode_seed: int | None
+    #: whether ``reset(options={"world_seed": ...})`` picks a world
+    procedural_world: bool
+
+    @property
+    def position(self) -> np.ndarray:
+        """Drone position (3,), world m."""
+        ...
+
+    @property
+    def yaw(self) -> float:
+        """Drone heading, rad."""
+        ...
+
+    @property
+    def time(self) -> float:
+        """Simulated seconds since reset."""
+        ...
+
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        """Flyable area ``(xmin, xmax, ymin, ymax)``, world m."""
+        ...
+
+    @property
+    def max_obstacle_height(self) -> float:
+        """Height of the tallest obstacle, m."""
+        ...
+
+    @property
+    def control_rate_hz(self) -> float:
+        """Control steps per simulated second (:data:`CONTROL_RATE_HZ`)."""
+        ...
+
+    @property
+    def n_markers(self) -> int:
+        """Number of marker slots (0 = the target)."""
+        ...
+
+    @property
+    def camera(self) -> Camera:
+        """The forward camera."""
+        ...
+
+    @property
+    def target_geom_id(self) -> int:
+        """Segmentation id of the target marker."""
+        ...
+
+    def set_marker(self, index: int, pos: np.ndarray) -> None:
+        """Show marker ``index`` at ``pos`` (3,) world m."""
+        ...
+
+    def hide_marker(self, index: int) -> None:
+        """Hide marker ``index``."""
+        ...
+
+    def marker_positions(self) -> np.ndarray:
+        """``(K, 3)`` world m, NaN rows for hidden markers."""
+        ...
+
+    def lidar_scan(self) -> np.ndarray:
+        """One sweep's hit points ``(M, 3)``, world m."""
+        ...
+
+    def lidar_origin(self) -> np.ndarray:
+        """Where the sweep starts (3,), world m."""
+        ...
+
+    def camera_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """Camera position (3,) world m and orientation (3, 3)."""
+        ...
+
+    def render_frame(self, segmentation: bool = False) -> Frame:
+        """The camera's current view without weather."""
+        ...
+
+    def sim_state(self) -> dict[str, np.ndarray]:
+        """``qpos``, ``qvel``, ``mocap_pos``: enough to re-render the step."""
+        ...
+
+    def camera_settings(self) -> dict[str, Any]:
+        """The camera as stored with every episode (``fovy_deg``, ``pos``, ``quat``)."""
+        ...
+
+    def world_info(self) -> dict[str, Any]:
+        """The world as stored with every episode."""
+        ...
 
 
 @dataclass(frozen=True)

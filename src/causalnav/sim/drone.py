@@ -18,7 +18,7 @@ import mujoco
 import numpy as np
 
 from causalnav.errors import ConfigError
-from causalnav.sim.registry import CONTROL_RATE_HZ
+from causalnav.sim.contract import CONTROL_RATE_HZ
 
 #: Names of the drone's elements in the compiled model.
 DRONE_BODY = "drone"

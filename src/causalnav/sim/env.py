@@ -65,6 +65,8 @@ class CausalNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}  # noqa: RUF012
+    #: ``reset(options={"world_seed": ...})`` picks one of the seeded worlds (see ``FlightEnv``)
+    procedural_world = True
 
     def __init__(self, world: str = "forest", image_size: int = 128, task: str | Task | None = None,
                  drone: DroneConfig | None = None, lidar: LidarConfig | None = None,

@@ -1,20 +1,29 @@
-"""Gymnasium ids of the causalnav envs; `import causalnav` registers them.
+"""Gymnasium ids of the causalnav envs, and :func:`make_env`, the one way causalnav builds one.
 
-``gymnasium.make("causalnav/Forest-v0", weather="Clear-v0", image_size=128, task=None)`` gives
-`TimeLimit(600 steps = 30 s)` around `WeatherWrapper` around `CausalNavEnv(world="forest")`.
+``make_env("forest", task="static", weather="fog", image_size=64, max_steps=600)`` (a world name
+or an env id) is ``gymnasium.make("causalnav/Forest-v0", weather=..., intensity=...,
+image_size=..., task=..., max_episode_steps=...)``: `TimeLimit` around `WeatherWrapper` around
+`CausalNavEnv(world="forest")`. Collection, evaluation and analysis build their envs with it;
+:func:`cached_env` keeps one per process for the workers that fly many episodes.
 ``causalnav/AirSim-v0`` is the same contract on a running Cosys-AirSim (`make_airsim`).
-Importing this module imports gymnasium but neither mujoco, the envs nor the AirSim client
-(entry points are strings).
+`import causalnav` registers the ids. Importing this module imports gymnasium but neither
+mujoco, the envs nor the AirSim client (entry points are strings).
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 
-#: The control (and recording) rate of every causalnav env, Hz: one ``env.step`` is 50 ms.
-CONTROL_RATE_HZ = 20
+from causalnav.sim.contract import CONTROL_RATE_HZ
+
+if TYPE_CHECKING:
+    from causalnav.tasks.protocol import Task
+
+__all__ = ["CONTROL_RATE_HZ", "ENV_IDS", "ENV_WORLDS", "MAX_EPISODE_STEPS", "SINGLE_INSTANCE_ENVS",
+           "cached_env", "check_workers_for", "close_cached_env", "env_id_for", "make_env"]
+
 #: Episode length of the registered envs: 30 s (the authors' configs) = 600 control steps.
 MAX_EPISODE_STEPS = 30 * CONTROL_RATE_HZ
 #: Registered env id -> world kind.
@@ -28,6 +37,72 @@ ENV_IDS: tuple[str, ...] = tuple(ENV_WORLDS)
 SINGLE_INSTANCE_ENVS = frozenset({"causalnav/AirSim-v0"})
 
 
+def env_id_for(world: str) -> str:
+    """The env id of a world name (``forest`` -> ``causalnav/Forest-v0``); an env id passes
+    through; ``ConfigError`` naming the known worlds otherwise."""
+    by_world = {w: env_id for env_id, w in ENV_WORLDS.items()}
+    if world in by_world:
+        return by_world[world]
+    if world in ENV_WORLDS:
+        return world
+    from causalnav.errors import ConfigError
+
+    raise ConfigError(f"unknown world {world!r}; known worlds: {', '.join(sorted(by_world))} "
+                      f"(env ids: {', '.join(sorted(ENV_WORLDS))})")
+
+
+def make_env(world: str, *, task: str | Task | None = None, weather: Any = "Clear-v0",
+             intensity: float = 1.0, image_size: int = 128, max_steps: int | None = None,
+             **kwargs: Any) -> gym.Env[dict[str, Any], Any]:
+    """The env of ``world`` (a world name, ``forest``, ``neighborhood``, ``airsim``, or a
+    registered env id) with ``task`` (a registered name or a Task object; None: no task), under
+    ``weather`` (id, alias or ``Weather`` object) at ``intensity``, rendering ``image_size`` px
+    square images and truncated after ``max_steps`` control steps (None: the registered 30 s).
+
+    ``kwargs`` go to the env (``CausalNavEnv`` or ``AirSimConfig`` fields). ``ConfigError`` for
+    an unknown world or env id.
+    """
+    env_id = env_id_for(world)
+    register_envs()
+    extra: dict[str, Any] = dict(kwargs)
+    if max_steps is not None:
+        extra["max_episode_steps"] = int(max_steps)
+    return gym.make(env_id, weather=weather, intensity=float(intensity), image_size=image_size,
+                    task=task, **extra)
+
+
+_CACHED: dict[tuple[Any, ...], gym.Env[dict[str, Any], Any]] = {}
+
+
+def cached_env(world: str, *, task: str | None = None, weather: str = "Clear-v0",
+               intensity: float = 1.0, image_size: int = 128,
+               max_steps: int | None = None) -> gym.Env[dict[str, Any], Any]:
+    """:func:`make_env` kept for this process: the same arguments give the same env object, so
+    a worker flying many episodes builds the renderer once (building costs more than a reset).
+
+    One env is kept: asking for another closes the previous one. ``task`` is a registered name
+    here (the env's task object is reused across episodes: every task resets itself, and the
+    engine tests check that an episode does not depend on those flown before it).
+    """
+    if task is not None and not isinstance(task, str):
+        from causalnav.errors import ConfigError
+
+        raise ConfigError(f"cached_env takes a task name, not {task!r}; use make_env for task objects")
+    key = (env_id_for(world), task, str(weather), float(intensity), int(image_size), max_steps)
+    if key not in _CACHED:
+        close_cached_env()
+        _CACHED[key] = make_env(key[0], task=task, weather=weather, intensity=intensity,
+                                image_size=image_size, max_steps=max_steps)
+    return _CACHED[key]
+
+
+def close_cached_env() -> None:
+    """Close the env :func:`cached_env` keeps (if any)."""
+    for env in _CACHED.values():
+        env.close()
+    _CACHED.clear()
+
+
 def check_workers_for(env_id: str, workers: int) -> None:
     """``ConfigError`` when several workers would drive one external simulator at once."""
     if env_id in SINGLE_INSTANCE_ENVS and workers > 1:
@@ -37,7 +112,7 @@ def check_workers_for(env_id: str, workers: int) -> None:
                           f"(--workers 1), not {workers} workers that would share the vehicle")
 
 
-def make_env(world: str, weather: Any = "Clear-v0", intensity: float = 1.0, **kwargs: Any) -> gym.Env:
+def _mujoco_env(world: str, weather: Any = "Clear-v0", intensity: float = 1.0, **kwargs: Any) -> gym.Env:
     """`CausalNavEnv(world, **kwargs)` wrapped in `WeatherWrapper(make_weather(weather, intensity))`.
 
     `weather` is a registered weather id or alias, or a `Weather` object (then `intensity` is unused).
@@ -53,12 +128,12 @@ def make_env(world: str, weather: Any = "Clear-v0", intensity: float = 1.0, **kw
 
 def make_forest(**kwargs: Any) -> gym.Env:
     """Entry point of ``causalnav/Forest-v0``."""
-    return make_env("forest", **kwargs)
+    return _mujoco_env("forest", **kwargs)
 
 
 def make_neighborhood(**kwargs: Any) -> gym.Env:
     """Entry point of ``causalnav/Neighborhood-v0``."""
-    return make_env("neighborhood", **kwargs)
+    return _mujoco_env("neighborhood", **kwargs)
 
 
 def make_airsim(weather: Any = "Clear-v0", intensity: float = 1.0, image_size: int = 128, task: Any = None,

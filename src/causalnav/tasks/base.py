@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, fields
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -32,6 +32,9 @@ from causalnav.errors import ConfigError
 from causalnav.geometry import half_fov, project
 from causalnav.planning.spline import SplinePath
 from causalnav.planning.voxel_map import MapConfig, VoxelMap
+
+if TYPE_CHECKING:
+    from causalnav.sim.contract import FlightEnv
 
 
 def check_positive(owner: object, *names: str) -> None:
@@ -61,19 +64,19 @@ def config_dict(config: object) -> dict[str, Any]:
     return {f.name: plain(v) for f, v in zip(fields(config), asdict(config).values(), strict=True)}  # type: ignore[arg-type]
 
 
-def camera_view(env: Any) -> tuple[NDArray[np.float64], float]:
+def camera_view(env: FlightEnv) -> tuple[NDArray[np.float64], float]:
     """Camera position ``(3,)`` m (world) and the half field of view (rad; square image)."""
     pos, _ = env.camera_pose()
     return np.array(pos, dtype=np.float64), half_fov(env.camera.size, env.camera.intrinsics())
 
 
-def project_to_camera(env: Any, points: NDArray[np.float64]) -> NDArray[np.float64]:
+def project_to_camera(env: FlightEnv, points: NDArray[np.float64]) -> NDArray[np.float64]:
     """Pixel coordinates ``(N, 2)`` of world points ``(N, 3)`` in the env's camera (NaN behind)."""
     pos, rot = env.camera_pose()
     return project(points, pos, rot, env.camera.intrinsics())
 
 
-def in_frustum(env: Any, points: NDArray[np.float64], margin: float = 0.1) -> NDArray[np.bool_]:
+def in_frustum(env: FlightEnv, points: NDArray[np.float64], margin: float = 0.1) -> NDArray[np.bool_]:
     """Which world points ``(N, 3)`` project inside the camera image, keeping ``margin``
     (fraction of the image side) from its edges, ``(N,)`` bool."""
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
@@ -112,7 +115,7 @@ class NavTask:
         self.distance = math.nan  # to the goal, m (updated each step)
 
     # ----------------------------------------------------------------- Task protocol
-    def reset(self, env: Any, rng: np.random.Generator) -> None:
+    def reset(self, env: FlightEnv, rng: np.random.Generator) -> None:
         """Take an initial lidar sweep into a fresh placement map and place the markers
         (``rng``-seeded)."""
         map_cfg: MapConfig = getattr(self.config, "map", MapConfig())
@@ -130,7 +133,7 @@ class NavTask:
         self.place(env, rng)
         self.distance = self.goal_distance(env)
 
-    def step(self, env: Any) -> tuple[float, bool, dict[str, Any]]:
+    def step(self, env: FlightEnv) -> tuple[float, bool, dict[str, Any]]:
         """Judge the new state: ``(reward, terminated, info)`` (see the module docstring)."""
         reward = 0.0
         if self.failure is None and not self.success:
@@ -148,7 +151,7 @@ class NavTask:
             out["marker"] = np.array(self.face, dtype=np.float64)
         return out
 
-    def goal_distance(self, env: Any) -> float:
+    def goal_distance(self, env: FlightEnv) -> float:
         """Distance (m) from the drone to what the task is judged on (the current goal); NaN
         when there is none."""
         if self.goal is None:
@@ -160,13 +163,13 @@ class NavTask:
         return {"name": self.name, "config": config_dict(self.config)}
 
     # ----------------------------------------------------------------- for subclasses
-    def place(self, env: Any, rng: np.random.Generator) -> None:  # pragma: no cover - abstract
+    def place(self, env: FlightEnv, rng: np.random.Generator) -> None:  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def progress(self, env: Any) -> float:  # pragma: no cover - abstract
+    def progress(self, env: FlightEnv) -> float:  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def marker_positions(self, env: Any) -> NDArray[np.float64]:
+    def marker_positions(self, env: FlightEnv) -> NDArray[np.float64]:
         """All marker positions ``(K, 3)`` m, NaN rows for hidden ones."""
         return np.asarray(env.marker_positions(), dtype=np.float64)
 
@@ -183,7 +186,7 @@ def clear_of_lidar(vmap: VoxelMap, cells: NDArray[np.float64], clearance: int) -
 
 
 def sample_view_candidates(
-    env: Any,
+    env: FlightEnv,
     rng: np.random.Generator,
     n: int,
     distance: tuple[float, float],

@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,6 +21,9 @@ from causalnav.tasks.base import (
 )
 from causalnav.tasks.protocol import register_task
 from causalnav.tasks.rollout import NO_PATH
+
+if TYPE_CHECKING:
+    from causalnav.sim.contract import FlightEnv
 
 TARGET = 0
 _MOVES = np.array(
@@ -135,7 +138,7 @@ class ChaseTask(NavTask):
         self.pursuit: PurePursuit | None = None
         self.attempts_used = 0
 
-    def place(self, env: Any, rng: np.random.Generator) -> None:
+    def place(self, env: FlightEnv, rng: np.random.Generator) -> None:
         cfg: ChaseConfig = self.config
         start = np.asarray(env.position, dtype=np.float64)
         for attempt in range(1, cfg.attempts + 1):
@@ -174,14 +177,14 @@ class ChaseTask(NavTask):
                 return path
         return None
 
-    def _move_cube(self, env: Any) -> None:
+    def _move_cube(self, env: FlightEnv) -> None:
         assert self.pursuit is not None
         cube = self.pursuit.lookahead_point(np.asarray(env.position, dtype=np.float64))
         env.set_marker(TARGET, cube)
         self.face = cube
         self.goal = cube
 
-    def progress(self, env: Any) -> float:
+    def progress(self, env: FlightEnv) -> float:
         assert self.route is not None
         self._move_cube(env)
         if np.linalg.norm(np.asarray(env.position) - self.route.end) < self.config.success_radius:
@@ -189,7 +192,7 @@ class ChaseTask(NavTask):
             return 1.0
         return 0.0
 
-    def goal_distance(self, env: Any) -> float:
+    def goal_distance(self, env: FlightEnv) -> float:
         """Distance (m) to the end of the route (the chase succeeds there); NaN without one."""
         if self.route is None:
             return float("nan")

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -27,6 +27,9 @@ from causalnav.tasks.base import check_positive
 from causalnav.tasks.protocol import register_task
 from causalnav.tasks.rollout import NO_DETOUR_TARGET
 from causalnav.tasks.static import TARGET, StaticConfig, StaticTask, visible_free_targets
+
+if TYPE_CHECKING:
+    from causalnav.sim.contract import FlightEnv
 
 
 @dataclass(frozen=True)
@@ -163,7 +166,7 @@ def shifted_targets(
 
 
 def visible_samples(
-    env: Any, target: NDArray[np.float64], depth: NDArray[np.float32], half: float = 0.25
+    env: FlightEnv, target: NDArray[np.float64], depth: NDArray[np.float32], half: float = 0.25
 ) -> int:
     """How many of the cube's centre and 8 corners (half-edge ``half`` m) project into the
     camera image with no surface in front of them in the depth image ``(H, W)`` m (rendered
@@ -207,7 +210,7 @@ class DetourTask(StaticTask):
         super().__init__(config or DetourConfig())
         self.clearance: float | None = None
 
-    def place(self, env: Any, rng: np.random.Generator) -> None:
+    def place(self, env: FlightEnv, rng: np.random.Generator) -> None:
         cfg: DetourConfig = self.config
         self.clearance = None
         self.target = None

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -15,6 +15,9 @@ from causalnav.planning.voxel_map import MapConfig
 from causalnav.tasks.base import NavTask, check_positive, check_range
 from causalnav.tasks.protocol import register_task
 from causalnav.tasks.rollout import NO_BLAZES
+
+if TYPE_CHECKING:
+    from causalnav.sim.contract import FlightEnv
 
 FIRST_BLAZE = 1  # marker index of the first hiking blaze (0 is the target cube, kept hidden)
 #: the reachability test of a candidate blaze on the initial map (cheaper than the expert's)
@@ -137,7 +140,7 @@ class HikingTask(NavTask):
         self.heights: tuple[float, float] = self.config.height
         self.goal_radius = self.config.reach_radius - 0.6
 
-    def place(self, env: Any, rng: np.random.Generator) -> None:
+    def place(self, env: FlightEnv, rng: np.random.Generator) -> None:
         cfg: HikingConfig = self.config
         if env.n_markers - FIRST_BLAZE < cfg.n_markers:
             raise ConfigError(
@@ -165,7 +168,7 @@ class HikingTask(NavTask):
         res = plan_path(self.placement_map, previous, blaze, _CHECK_PLANNER, goal_radius=self.goal_radius)
         return None if res.path is None else res.path.end
 
-    def progress(self, env: Any) -> float:
+    def progress(self, env: FlightEnv) -> float:
         pos = np.asarray(env.position, dtype=np.float64)
         if np.linalg.norm(pos - self.blazes[self.phase]) >= self.config.reach_radius:
             return 0.0

@@ -4,7 +4,7 @@ nothing in view can hide it) taken out of view for a while on the way."""
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -14,6 +14,9 @@ from causalnav.geometry import project
 from causalnav.tasks.protocol import register_task
 from causalnav.tasks.rollout import NO_OCCLUDED_TARGET
 from causalnav.tasks.static import TARGET, StaticConfig, StaticTask
+
+if TYPE_CHECKING:
+    from causalnav.sim.contract import FlightEnv
 
 #: sideways offsets (m) of the view points from which a hidden target must be in sight
 LATERAL_OFFSETS = (3.0, -3.0, 6.0, -6.0, 10.0, -10.0)
@@ -44,7 +47,7 @@ class OcclusionConfig(StaticConfig):
 
 
 def hidden_in_camera(
-    env: Any, target: NDArray[np.float64], depth: NDArray[np.float32], half: float = 0.25
+    env: FlightEnv, target: NDArray[np.float64], depth: NDArray[np.float32], half: float = 0.25
 ) -> bool:
     """True when a surface lies in front of the cube (centre and 8 corners, half-edge ``half``
     m) in the camera's depth image ``(H, W)`` m: the cube would not be seen."""
@@ -80,7 +83,7 @@ class OcclusionTask(StaticTask):
         self.occlusion: str | None = None
         self._start: NDArray[np.float64] | None = None
 
-    def choose(self, env: Any, candidates: NDArray[np.float64], sight: NDArray[np.bool_]) -> int | None:
+    def choose(self, env: FlightEnv, candidates: NDArray[np.float64], sight: NDArray[np.bool_]) -> int | None:
         depth: NDArray[np.float32] | None = None
         for i in np.flatnonzero(~sight):
             if not self._seen_from_aside(candidates[i]):
@@ -110,14 +113,14 @@ class OcclusionTask(StaticTask):
                 return True
         return False
 
-    def place(self, env: Any, rng: np.random.Generator) -> None:
+    def place(self, env: FlightEnv, rng: np.random.Generator) -> None:
         self._start = np.asarray(env.position, dtype=np.float64)
         self.occlusion = None
         super().place(env, rng)
         if self.failure is not None:
             self.failure = NO_OCCLUDED_TARGET
 
-    def progress(self, env: Any) -> float:
+    def progress(self, env: FlightEnv) -> float:
         if self.occlusion == HIDDEN_WINDOW and self.target is not None:
             lo, hi = self.config.hide_window
             if lo <= float(env.time) < hi:

@@ -18,11 +18,14 @@ the camera's view while planning), ``phase`` (index of the current marker), ``su
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any, Protocol, TypeVar, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, TypeVar, runtime_checkable
 
 import numpy as np
 
 from causalnav.errors import ConfigError, unknown_name
+
+if TYPE_CHECKING:
+    from causalnav.sim.contract import FlightEnv
 
 
 @runtime_checkable
@@ -31,10 +34,10 @@ class Task(Protocol):
 
     name: str
 
-    def reset(self, env: Any, rng: np.random.Generator) -> None:
+    def reset(self, env: FlightEnv, rng: np.random.Generator) -> None:
         """Place markers for a new episode (``env`` is the unwrapped env)."""
 
-    def step(self, env: Any) -> tuple[float, bool, dict[str, Any]]:
+    def step(self, env: FlightEnv) -> tuple[float, bool, dict[str, Any]]:
         """After one control step: (reward, terminated, extra info entries)."""
 
 

@@ -17,12 +17,17 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from causalnav.errors import ConfigError
 from causalnav.planning.planner import TARGET_OCCUPIED, UNREACHABLE
+
+if TYPE_CHECKING:
+    import gymnasium as gym
+
+    from causalnav.sim.contract import FlightEnv
 
 #: the task was completed
 SUCCESS = "ok"
@@ -59,7 +64,7 @@ class Pilot(Protocol):
 
     name: str
 
-    def reset(self, env: Any, obs: dict[str, np.ndarray], info: dict[str, Any]) -> None:
+    def reset(self, env: FlightEnv, obs: dict[str, np.ndarray], info: dict[str, Any]) -> None:
         """Start an episode; ``env`` is the unwrapped env (sensors and the task's guidance)."""
 
     def act(self, obs: dict[str, np.ndarray], info: dict[str, Any]) -> np.ndarray:
@@ -69,7 +74,7 @@ class Pilot(Protocol):
 class Observer(Protocol):
     """Sees each step before its action is applied (``obs`` and ``info`` are what the pilot saw)."""
 
-    def on_step(self, env: Any, obs: dict[str, np.ndarray], info: dict[str, Any],
+    def on_step(self, env: FlightEnv, obs: dict[str, np.ndarray], info: dict[str, Any],
                 action: np.ndarray) -> None: ...
 
 
@@ -113,7 +118,7 @@ class Outcome:
 TASK_INFO_KEYS = ("task", "phase", "success", "task_failure", "distance")
 
 
-def rollout(env: Any, pilot: Pilot, *, seed: int, options: dict[str, Any] | None = None,
+def rollout(env: gym.Env[dict[str, Any], Any], pilot: Pilot, *, seed: int, options: dict[str, Any] | None = None,
             observers: Sequence[Observer] = (), max_steps: int | None = None) -> Outcome:
     """Fly one episode of ``env`` (a Gymnasium env made with a task) with ``pilot``.
 
@@ -160,7 +165,7 @@ def rollout(env: Any, pilot: Pilot, *, seed: int, options: dict[str, Any] | None
     return _outcome(u, pilot, reason, steps, info, positions)
 
 
-def _outcome(env: Any, pilot: Pilot, reason: str, steps: int, info: dict[str, Any],
+def _outcome(env: FlightEnv, pilot: Pilot, reason: str, steps: int, info: dict[str, Any],
              positions: list[np.ndarray]) -> Outcome:
     path = np.asarray(positions)
     length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()) if len(path) > 1 else 0.0

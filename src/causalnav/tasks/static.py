@@ -4,7 +4,7 @@ Target")."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -22,6 +22,9 @@ from causalnav.tasks.base import (
 )
 from causalnav.tasks.protocol import register_task
 from causalnav.tasks.rollout import NO_TARGET
+
+if TYPE_CHECKING:
+    from causalnav.sim.contract import FlightEnv
 
 TARGET = 0  # marker index of the red cube
 
@@ -64,7 +67,7 @@ class StaticConfig:
 
 
 def visible_free_targets(
-    env: Any, rng: np.random.Generator, config: StaticConfig, vmap: VoxelMap
+    env: FlightEnv, rng: np.random.Generator, config: StaticConfig, vmap: VoxelMap
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """Random free voxels ``(N, 3)`` m in front of the drone (in the camera frustum, free in
     the inflated map) and whether each has a clear line of sight from the camera ``(N,)``."""
@@ -98,12 +101,12 @@ class StaticTask(NavTask):
         super().__init__(config or StaticConfig())
         self.target: NDArray[np.float64] | None = None
 
-    def choose(self, env: Any, candidates: NDArray[np.float64], sight: NDArray[np.bool_]) -> int | None:
+    def choose(self, env: FlightEnv, candidates: NDArray[np.float64], sight: NDArray[np.bool_]) -> int | None:
         """Index of the candidate to use (first one in sight), or None."""
         hits = np.flatnonzero(sight)
         return int(hits[0]) if hits.size else None
 
-    def place(self, env: Any, rng: np.random.Generator) -> None:
+    def place(self, env: FlightEnv, rng: np.random.Generator) -> None:
         cand, sight = visible_free_targets(env, rng, self.config, self.placement_map)
         pick = self.choose(env, cand, sight)
         if pick is None:
@@ -115,7 +118,7 @@ class StaticTask(NavTask):
         self.goal = self.target
         self.face = self.target
 
-    def progress(self, env: Any) -> float:
+    def progress(self, env: FlightEnv) -> float:
         assert self.target is not None
         if np.linalg.norm(np.asarray(env.position) - self.target) < self.config.success_radius:
             self.success = True

@@ -256,12 +256,15 @@ class WindowDataModule(pl.LightningDataModule):
 
     def _windows(self, split: str) -> Any:
         from causalnav.data.windows import WindowDataset
+        from causalnav.models.inputs import frames_to_input
 
         config = self.config
         stride = config.stride if split == "train" else config.val_stride
+        # the policy's own input recipe, the one the pilot and saliency use
         windows = WindowDataset(self.dataset or self.info.path, split, window=config.window,
                                 stride=stride, val_fraction=config.val_fraction,
-                                test_fraction=config.test_fraction, in_memory=config.in_memory)
+                                test_fraction=config.test_fraction, in_memory=config.in_memory,
+                                transform=frames_to_input)
         if len(windows) == 0:
             raise DataError(f"the {split!r} split of {self.info.path} yields no "
                             f"{self.config.window}-step window; collect longer episodes")

@@ -37,9 +37,9 @@ from causalnav.sim.airsim.frames import camera_mount
 from causalnav.sim.airsim.scene import AirSimCamera, SceneMarkers
 from causalnav.sim.airsim.settings import read_settings
 from causalnav.sim.airsim.start import find_free_start, survey
-from causalnav.sim.airsim.vehicle import CONTROL_RATE_HZ, AirSimVehicle
+from causalnav.sim.airsim.vehicle import AirSimVehicle
 from causalnav.sim.airsim.weather import describe, sim_weather_params
-from causalnav.sim.contract import Frame, check_action, check_image_size
+from causalnav.sim.contract import CONTROL_RATE_HZ, Frame, check_action, check_image_size
 from causalnav.tasks.protocol import Task, make_task
 
 #: Sub-streams of the episode seed, the MuJoCo env's (`default_rng([episode_seed, stream])`).

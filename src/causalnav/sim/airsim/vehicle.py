@@ -20,9 +20,7 @@ from causalnav.sim.airsim.config import AirSimConfig
 from causalnav.sim.airsim.frames import NedFrame, sensor_points_to_vehicle
 from causalnav.sim.airsim.scene import MARKER_PREFIX, decode_frame
 from causalnav.sim.airsim.settings import DEPTH_PERSPECTIVE, SCENE, SEGMENTATION, SimSettings
-from causalnav.sim.contract import Frame
-
-CONTROL_RATE_HZ = 20
+from causalnav.sim.contract import CONTROL_RATE_HZ, Frame
 
 
 class AirSimVehicle:
