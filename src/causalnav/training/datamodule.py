@@ -255,16 +255,21 @@ class WindowDataModule(pl.LightningDataModule):
         self.test_set: Any = None
 
     def _windows(self, split: str) -> Any:
+        import functools
+
+        import torch
+
         from causalnav.data.windows import WindowDataset
         from causalnav.models.inputs import frames_to_input
 
         config = self.config
         stride = config.stride if split == "train" else config.val_stride
-        # the policy's own input recipe, the one the pilot and saliency use
+        # the policy's own input recipe, the one the pilot and saliency use (contiguous windows)
+        transform = functools.partial(frames_to_input, memory_format=torch.contiguous_format)
         windows = WindowDataset(self.dataset or self.info.path, split, window=config.window,
                                 stride=stride, val_fraction=config.val_fraction,
                                 test_fraction=config.test_fraction, in_memory=config.in_memory,
-                                transform=frames_to_input)
+                                transform=transform)
         if len(windows) == 0:
             raise DataError(f"the {split!r} split of {self.info.path} yields no "
                             f"{self.config.window}-step window; collect longer episodes")
