@@ -28,7 +28,7 @@ RULES: dict[str, tuple[set[str], set[str]]] = {
     # tasks type their env with the contract (sim.contract: numpy only), nothing else of sim
     "tasks": ({"planning", "sim.contract"}, set()),
     "models": (set(), {"lightning", "pytorch_lightning"}),
-    "expert": ({"planning", "tasks"}, set()),
+    "expert": ({"planning", "tasks", "sim.contract"}, set()),
     "data": ({"sim", "tasks", "expert", "weather", "worlds"}, set()),
     # the learner as a pilot and the baselines: what evaluation, DAgger and analysis all fly
     "pilots": ({"tasks", "models", "expert", "sim.contract"}, {"lightning", "pytorch_lightning"}),

@@ -78,9 +78,7 @@ class Rerenderer:
         self._current.clear()
 
     def _env_for(self, slot: int) -> Any:
-        import gymnasium as gym
-
-        import causalnav.sim.registry  # noqa: F401  (registers the env ids with gymnasium)
+        from causalnav.sim.registry import ENV_WORLDS, make_env
 
         attrs = self.dataset.attrs(slot)
         missing = [k for k in ("env_id", "image_size", "episode_seed", "world_seed") if k not in attrs]
@@ -89,10 +87,10 @@ class Rerenderer:
                             "needed to re-render it; re-collect it with this causalnav")
         key = (str(attrs["env_id"]), int(attrs["image_size"]))
         if key not in self._envs:
-            if key[0] not in gym.registry:
+            if key[0] not in ENV_WORLDS:
                 raise DataError(f"{self.dataset.root} episode {slot} was recorded in env "
                                 f"{key[0]!r}, which this causalnav does not register")
-            self._envs[key] = gym.make(key[0], image_size=key[1])
+            self._envs[key] = make_env(key[0], image_size=key[1])
         env = self._envs[key]
         if self._current.get(key) != slot:
             options = None if attrs["world_seed"] is None else {"world_seed": int(attrs["world_seed"])}

@@ -101,15 +101,6 @@ def episode_attrs(env: FlightEnv, env_id: str, *, weather: str, weather_intensit
     }
 
 
-def make_flight_env(env_id: str, task: str | Task, *, weather: str = "Clear-v0", weather_intensity: float = 1.0,
-                    image_size: int = 128, max_episode_steps: int | None = None) -> gym.Env[dict[str, Any], Any]:
-    """:func:`causalnav.sim.make_env` under its older name (kept for scripts that call it)."""
-    from causalnav.sim import make_env
-
-    return make_env(env_id, task=task, weather=weather, intensity=weather_intensity,
-                    image_size=image_size, max_steps=max_episode_steps)
-
-
 def expert_steps(expert: ExpertConfig) -> int:
     """Control steps of an expert flight: its ``timeout_s`` at the control rate."""
     from causalnav.sim.contract import CONTROL_RATE_HZ

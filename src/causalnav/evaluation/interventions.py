@@ -20,12 +20,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from causalnav.errors import ConfigError, unknown_name
 from causalnav.geometry import bearing, wrap_angle
+
+if TYPE_CHECKING:
+    from causalnav.sim.contract import FlightEnv
 
 #: The tasks an intervention can change (a static target cube).
 STATIC_TASKS = ("static", "static-detour", "occlusion")
@@ -73,7 +76,7 @@ class Intervention:
         self.applied_at: float | None = None
         self.failed: str | None = None
 
-    def on_step(self, env: Any, obs: dict[str, np.ndarray], info: dict[str, Any],
+    def on_step(self, env: FlightEnv, obs: dict[str, np.ndarray], info: dict[str, Any],
                 action: np.ndarray) -> None:
         if self.applied_at is None and self.failed is None and float(info["time"]) >= self.at_s:
             self.failed = self.apply(env, info)
@@ -82,10 +85,10 @@ class Intervention:
         elif self.applied_at is not None:
             self.measure(env, info)
 
-    def apply(self, env: Any, info: dict[str, Any]) -> str | None:  # pragma: no cover - abstract
+    def apply(self, env: FlightEnv, info: dict[str, Any]) -> str | None:  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def measure(self, env: Any, info: dict[str, Any]) -> None:
+    def measure(self, env: FlightEnv, info: dict[str, Any]) -> None:
         pass
 
     def summary(self) -> dict[str, Any]:
@@ -94,7 +97,7 @@ class Intervention:
                 "intervention_failure": self.failed}
 
 
-def _candidates(env: Any, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+def _candidates(env: FlightEnv, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """Free voxels in view now and whether each is in clear sight, from a lidar map of the
     moment (the task's initial sweep plus a new one)."""
     from causalnav.tasks.static import visible_free_targets
@@ -116,7 +119,7 @@ class MoveTarget(Intervention):
         self.new_target: np.ndarray | None = None
         self.retarget_s: float | None = None
 
-    def apply(self, env: Any, info: dict[str, Any]) -> str | None:
+    def apply(self, env: FlightEnv, info: dict[str, Any]) -> str | None:
         task = env.task
         cand, sight = _candidates(env, self.rng)
         far = np.linalg.norm(cand - task.target, axis=1) >= self.min_jump
@@ -132,7 +135,7 @@ class MoveTarget(Intervention):
         self.measure(env, info)
         return None
 
-    def measure(self, env: Any, info: dict[str, Any]) -> None:
+    def measure(self, env: FlightEnv, info: dict[str, Any]) -> None:
         if self.retarget_s is not None or self.new_target is None or self.applied_at is None:
             return
         aim = bearing(info["position"], self.new_target)
@@ -154,7 +157,7 @@ class Distractor(Intervention):
         self.closest: float = math.inf
         self.radius = 1.5
 
-    def apply(self, env: Any, info: dict[str, Any]) -> str | None:
+    def apply(self, env: FlightEnv, info: dict[str, Any]) -> str | None:
         from causalnav.tasks.base import in_frustum
 
         task = env.task
@@ -175,7 +178,7 @@ class Distractor(Intervention):
                 return None
         return "no-distractor-place"
 
-    def measure(self, env: Any, info: dict[str, Any]) -> None:
+    def measure(self, env: FlightEnv, info: dict[str, Any]) -> None:
         if self.position is not None:
             self.closest = min(self.closest, float(np.linalg.norm(np.asarray(info["position"]) - self.position)))
 

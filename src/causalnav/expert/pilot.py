@@ -18,7 +18,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,6 +30,9 @@ from causalnav.planning.pursuit import PurePursuit, PursuitConfig
 from causalnav.planning.voxel_map import MapConfig, VoxelMap
 from causalnav.tasks.commands import DEFAULT_YAW_RATE, check_yaw_rule, follow_velocity
 from causalnav.tasks.rollout import PATH_OCCUPIED, PilotAbort
+
+if TYPE_CHECKING:
+    from causalnav.sim.contract import FlightEnv
 
 
 @dataclass(frozen=True)
@@ -131,7 +134,7 @@ class ExpertPilot:
         self.cfg = config or ExpertConfig()
         self.stats: dict[str, int] = {}
 
-    def reset(self, env: Any, obs: dict[str, np.ndarray], info: dict[str, Any]) -> None:
+    def reset(self, env: FlightEnv, obs: dict[str, np.ndarray], info: dict[str, Any]) -> None:
         """Build the map from a first sweep and take the task's guidance (``env.task``)."""
         task = getattr(env, "task", None)
         if task is None or not hasattr(task, "goal"):
