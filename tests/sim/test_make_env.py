@@ -1,0 +1,59 @@
+"""``causalnav.sim.make_env``: the one way causalnav builds an env, and the per-process cache."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import causalnav  # noqa: F401  (headless rendering before mujoco loads)
+from causalnav.errors import ConfigError
+from causalnav.sim import CONTROL_RATE_HZ, env_id_for, make_env
+from causalnav.sim.registry import MAX_EPISODE_STEPS, cached_env, close_cached_env
+
+
+def test_a_world_name_and_its_env_id_build_the_same_env() -> None:
+    assert env_id_for("forest") == env_id_for("causalnav/Forest-v0") == "causalnav/Forest-v0"
+    assert env_id_for("airsim") == "causalnav/AirSim-v0"
+    by_name = make_env("forest", task="static", weather="fog", intensity=0.5, image_size=32, max_steps=7)
+    by_id = make_env("causalnav/Forest-v0", task="static", weather="Fog-v0", intensity=0.5, image_size=32,
+                     max_steps=7)
+    try:
+        a, b = by_name.reset(seed=3)[0], by_id.reset(seed=3)[0]
+        assert a["image"].shape == (32, 32, 3) and np.array_equal(a["image"], b["image"])
+        assert by_name.unwrapped.task.name == "static" and by_name.spec.max_episode_steps == 7
+        steps = 0
+        truncated = False
+        while not truncated:
+            *_, truncated, _ = by_name.step(np.zeros(4, dtype=np.float32))
+            steps += 1
+        assert steps == 7
+    finally:
+        by_name.close()
+        by_id.close()
+
+
+def test_unknown_worlds_name_the_known_ones_and_the_default_limit_is_30_s() -> None:
+    with pytest.raises(ConfigError, match=r"unknown world 'moon'.*forest.*causalnav/Forest-v0"):
+        make_env("moon")
+    assert MAX_EPISODE_STEPS == 30 * CONTROL_RATE_HZ
+    env = make_env("neighborhood", image_size=32)
+    try:
+        assert env.spec.max_episode_steps == MAX_EPISODE_STEPS and env.unwrapped.task is None
+    finally:
+        env.close()
+
+
+def test_cached_env_keeps_one_env_per_process() -> None:
+    close_cached_env()
+    try:
+        a = cached_env("forest", task="static", image_size=32, max_steps=20)
+        assert cached_env("causalnav/Forest-v0", task="static", image_size=32, max_steps=20) is a
+        a.reset(seed=0)
+        assert a.unwrapped.model is not None
+        b = cached_env("forest", task="hiking", image_size=32, max_steps=20)
+        assert b is not a and b.unwrapped.task.name == "hiking"
+        assert a.unwrapped.model is None  # the previous one was closed
+        with pytest.raises(ConfigError, match="task name"):
+            cached_env("forest", task=b.unwrapped.task)  # type: ignore[arg-type]
+    finally:
+        close_cached_env()
