@@ -21,6 +21,7 @@ import pytest
 from causalnav.data.collect import CollectConfig, collect
 from causalnav.data.reader import open_dataset
 from causalnav.data.windows import WindowDataset
+from causalnav.models.inputs import frames_to_input
 
 ARGS = ["--task", "static", "--world", "forest", "--episodes", "2", "--seed", "3",
         "--image-size", "32", "--weather", "clear"]
@@ -64,7 +65,7 @@ def test_expert_episodes_are_stored_with_self_describing_attrs(reference: Path) 
 
 
 def test_labels_are_unit_vectors_consistent_with_stored_poses(reference: Path) -> None:
-    windows = WindowDataset(reference, "train", window=32, stride=16)
+    windows = WindowDataset(reference, "train", window=32, stride=16, transform=frames_to_input)
     raw = open_dataset(reference)
     assert len(windows) > 0
     for index in range(len(windows)):

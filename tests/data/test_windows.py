@@ -36,6 +36,9 @@ def test_items_have_the_documented_shapes_and_ranges(dataset: Path) -> None:
     torch.testing.assert_close(ds[5][0], expected)
     # dense windows: 90 records give 90 - 64 = 26 windows per episode
     assert len(ds) == 26 * len(ds.episodes)
+    # without a transform the window holds the stored uint8 frames (data does not import models)
+    frames = WindowDataset(dataset, "train", window=64)[5][0]
+    assert frames.dtype == torch.uint8 and np.array_equal(frames.numpy(), raw)
 
 
 def test_labels_are_unit_vectors_consistent_with_stored_poses(dataset: Path) -> None:
