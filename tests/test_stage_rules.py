@@ -35,14 +35,17 @@ RULES: dict[str, tuple[tuple[str, ...] | str, tuple[str, ...]]] = {
     "worlds": ((), ()),
     "weather": ((), ()),
     "planning": ((), ()),
-    "tasks": (("planning",), ()),
+    "tasks": (("planning", "sim.contract"), ()),
     "sim": (("worlds", "weather", "tasks.protocol"), ()),
-    "expert": (("planning", "tasks"), ()),
+    "expert": (("planning", "tasks", "sim.contract"), ()),
     "data": (("worlds", "weather", "planning", "sim", "tasks", "expert"), ()),
     "models": ((), LIGHTNING),
+    "pilots": (("sim.contract", "tasks", "expert", "models"), LIGHTNING),
     "training": (("data", "models"), ()),
-    "evaluation": (("worlds", "weather", "planning", "sim", "tasks", "expert", "data", "models"), LIGHTNING),
-    "analysis": (("worlds", "weather", "planning", "sim", "tasks", "expert", "data", "models"), LIGHTNING),
+    "evaluation": (("worlds", "weather", "planning", "sim", "tasks", "expert", "data", "models", "pilots"),
+                   LIGHTNING),
+    "analysis": (("worlds", "weather", "planning", "sim", "tasks", "expert", "data", "models", "pilots"),
+                 LIGHTNING),
     "report": (ANY_ABOVE, ()),
     "reproduce": (ANY_ABOVE, ()),
     "cli": (ANY_ABOVE, ()),
@@ -201,3 +204,4 @@ def test_models_and_a_loaded_run_do_not_import_lightning() -> None:
             "print(any(m.split('.')[0] in ('lightning', 'pytorch_lightning') for m in sys.modules))")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert done.stdout.strip() == "False"
+
