@@ -12,10 +12,11 @@ from causalnav.sim.registry import MAX_EPISODE_STEPS, cached_env, close_cached_e
 
 
 def test_a_world_name_and_its_env_id_build_the_same_env() -> None:
-    assert env_id_for("forest") == env_id_for("causalnav/Forest-v0") == "causalnav/Forest-v0"
+    assert env_id_for("forest") == env_id_for("causalnav/Forest-v1") == "causalnav/Forest-v1"
+    assert env_id_for("causalnav/Forest-v0") == "causalnav/Forest-v0"
     assert env_id_for("airsim") == "causalnav/AirSim-v0"
     by_name = make_env("forest", task="static", weather="fog", intensity=0.5, image_size=32, max_steps=7)
-    by_id = make_env("causalnav/Forest-v0", task="static", weather="Fog-v0", intensity=0.5, image_size=32,
+    by_id = make_env("causalnav/Forest-v1", task="static", weather="Fog-v0", intensity=0.5, image_size=32,
                      max_steps=7)
     try:
         a, b = by_name.reset(seed=3)[0], by_id.reset(seed=3)[0]
