@@ -48,7 +48,7 @@ def test_cached_env_keeps_one_env_per_process() -> None:
     close_cached_env()
     try:
         a = cached_env("forest", task="static", image_size=32, max_steps=20)
-        assert cached_env("causalnav/Forest-v0", task="static", image_size=32, max_steps=20) is a
+        assert cached_env("causalnav/Forest-v1", task="static", image_size=32, max_steps=20) is a
         a.reset(seed=0)
         assert a.unwrapped.model is not None
         b = cached_env("forest", task="hiking", image_size=32, max_steps=20)
