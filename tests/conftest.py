@@ -1,7 +1,129 @@
-"""Shared test setup: headless rendering, few threads (CI has 2 cores), deterministic torch."""
+"""Shared test setup: headless rendering, one torch thread per process, the suite in parallel, the
+expensive fixtures built once, and no Ray left running.
+
+Parallel by default. ``python -m pytest`` runs on pytest-xdist workers (one per core, at most
+:data:`MAX_WORKERS`) with ``--dist loadgroup``; ``-n 0`` or ``-p no:xdist`` runs in one process
+(for ``--pdb`` and print debugging), ``-n N`` picks the count. Every test that uses an expensive
+fixture (:data:`HEAVY_FIXTURES`) is put in that fixture's ``xdist_group``, so the fixture is built
+on one worker only (session fixtures are per worker process under xdist).
+
+The fast set: ``python -m pytest -m "not slow"`` leaves out the tests marked ``slow`` (the
+``reproduce --preset smoke`` run, the multi-process and Ray equality checks, ...).
+"""
 
 from __future__ import annotations
 
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+# one thread per process: the workers (and the worker processes some tests start) share the cores
+for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import sys  # noqa: E402
+from collections.abc import Iterator  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import pytest  # noqa: E402
+
+#: Most xdist workers the default run starts (each heavy fixture starts 2 processes of its own).
+MAX_WORKERS = 4
+
+#: Fixtures too expensive to build twice -> the xdist group of every test that uses them. A test
+#: using fixtures of two groups joins them into one (see :func:`pytest_collection_modifyitems`).
+#: Keys are ``<where the fixture is defined>::<its name>``: the test file, or for a conftest.py
+#: fixture the conftest's folder.
+HEAVY_FIXTURES = {
+    "tests::collected_static_forest": "collected",
+    "tests/analysis::ncp_run": "collected",
+    "tests/analysis::lstm_run": "collected",
+    "tests/analysis::flights": "collected",
+    "tests/evaluation::tiny_run": "tiny-run",
+    "tests/evaluation/test_evaluate.py::baselines": "eval-baselines",
+    "tests/reproduce/test_smoke.py::smoke": "smoke",
+    "tests/pipeline/test_end_to_end.py::real_dataset": "pipeline",
+    "tests/expert/test_pilot.py::static_run": "expert-static",
+}
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_cmdline_main(config: pytest.Config) -> None:
+    """Default to ``-n <cores, at most MAX_WORKERS> --dist loadgroup`` when xdist is installed
+    and neither ``-n`` nor ``--pdb`` was given (runs before xdist's own hook)."""
+    if hasattr(config, "workerinput") or not config.pluginmanager.hasplugin("xdist"):
+        return
+    if config.option.numprocesses is not None or config.getoption("usepdb", False):
+        return
+    workers = min(_cores(), MAX_WORKERS)
+    if workers < 2:
+        return
+    config.option.numprocesses = workers
+    if config.option.dist == "no":
+        config.option.dist = "loadgroup"
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    import torch
+
+    torch.set_num_threads(1)
+
+
+def _group_of(item: pytest.Item) -> set[str]:
+    info = getattr(item, "_fixtureinfo", None)
+    if info is None:
+        return set()
+    groups = set()
+    for name in item.fixturenames:
+        for fixturedef in info.name2fixturedefs.get(name, ()):
+            key = f"{fixturedef.baseid}::{name}"
+            if key in HEAVY_FIXTURES:
+                groups.add(HEAVY_FIXTURES[key])
+    return groups
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Put each test that uses a heavy fixture into that fixture's xdist group (tests that use
+    fixtures of several groups join those groups into one)."""
+    parent: dict[str, str] = {}
+
+    def find(g: str) -> str:
+        while parent.setdefault(g, g) != g:
+            g = parent[g]
+        return g
+
+    used = [(item, _group_of(item)) for item in items]
+    for _, groups in used:
+        first, *rest = sorted(groups) or [""]
+        for g in rest:
+            parent[find(g)] = find(first)
+    for item, groups in used:
+        if groups and item.get_closest_marker("xdist_group") is None:
+            item.add_marker(pytest.mark.xdist_group(find(min(groups))))
+
+
+@pytest.fixture(autouse=True)
+def _no_ray_left_running() -> Iterator[None]:
+    """A test that starts Ray (``ray_address="local"``) shuts it down when it ends, so no idle
+    Ray workers use the cores for the rest of the run."""
+    yield
+    ray = sys.modules.get("ray")
+    if ray is not None and ray.is_initialized():
+        ray.shutdown()
+
+
+@pytest.fixture(scope="session")
+def collected_static_forest(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """2 expert episodes collected on the simulator (static task, forest, seed 3, 32 px, clear, 1
+    worker): one train, one val, no test split. Read-only: copy it before changing it."""
+    from causalnav.data.collect import CollectConfig, collect
+
+    out = tmp_path_factory.mktemp("collected") / "static-forest"
+    return collect(CollectConfig(task="static", world="forest", episodes=2, seed=3, image_size=32,
+                                 weather="clear", out=out, workers=1, progress=False))

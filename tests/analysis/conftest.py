@@ -9,13 +9,10 @@ import pytest
 
 
 @pytest.fixture(scope="session")
-def real_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """2 expert episodes (static task, forest, 32 px): one train, one val, no test split."""
-    from causalnav.data.collect import CollectConfig, collect
-
-    out = tmp_path_factory.mktemp("analysis-data") / "static-forest"
-    return collect(CollectConfig(task="static", world="forest", episodes=2, seed=3, image_size=32,
-                                 out=out, progress=False))
+def real_dataset(collected_static_forest: Path) -> Path:
+    """2 expert episodes (static task, forest, 32 px): one train, one val, no test split (the
+    session's :func:`collected_static_forest`, shared with the collection tests)."""
+    return collected_static_forest
 
 
 def _train(model: str, data: Path, out: Path) -> Path:

@@ -46,10 +46,10 @@ def _tree(root: Path) -> dict[str, bytes]:
 
 
 @pytest.fixture(scope="module")
-def reference(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("real") / "ref"
-    return collect(CollectConfig(task="static", world="forest", episodes=2, seed=3, image_size=32,
-                                 weather="clear", out=out, workers=1, progress=False))
+def reference(collected_static_forest: Path) -> Path:
+    """The uninterrupted in-process collection of ``ARGS`` (1 worker): the session's
+    :func:`collected_static_forest`, shared with the analysis tests."""
+    return collected_static_forest
 
 
 def test_expert_episodes_are_stored_with_self_describing_attrs(reference: Path) -> None:
