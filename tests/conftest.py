@@ -34,15 +34,16 @@ MAX_WORKERS = 4
 #: Keys are ``<where the fixture is defined>::<its name>``: the test file, or for a conftest.py
 #: fixture the conftest's folder.
 HEAVY_FIXTURES = {
-    "tests::collected_static_forest": "collected",
+    "tests/reproduce/test_smoke.py::smoke": "smoke",  # the smoke preset: minutes
+    "tests/evaluation/test_evaluate.py::baselines": "eval-baselines",  # 56 closed-loop trials
+    "tests::collected_static_forest": "collected",  # collection on the simulator
     "tests/analysis::ncp_run": "collected",
     "tests/analysis::lstm_run": "collected",
     "tests/analysis::flights": "collected",
-    "tests/evaluation::tiny_run": "tiny-run",
-    "tests/evaluation/test_evaluate.py::baselines": "eval-baselines",
-    "tests/reproduce/test_smoke.py::smoke": "smoke",
-    "tests/pipeline/test_end_to_end.py::real_dataset": "pipeline",
-    "tests/expert/test_pilot.py::static_run": "expert-static",
+    "tests/pipeline/test_end_to_end.py::real_dataset": "pipeline",  # 4 episodes at 64 px
+    "tests/training/test_honest_table.py::runs": "honest-table",  # 3 trainings
+    "tests/expert/test_pilot.py::static_run": "expert-static",  # an expert flight
+    "tests/training/test_train.py::straight_run": "train-straight",  # a 2-epoch training
 }
 
 
@@ -55,24 +56,33 @@ def _cores() -> int:
 
 @pytest.hookimpl(tryfirst=True)
 def pytest_cmdline_main(config: pytest.Config) -> None:
-    """Default to ``-n <cores, at most MAX_WORKERS> --dist loadgroup`` when xdist is installed
-    and neither ``-n`` nor ``--pdb`` was given (runs before xdist's own hook)."""
+    """Default to ``-n <cores, at most MAX_WORKERS>`` when xdist is installed and neither ``-n``
+    nor ``--pdb`` was given, and to ``--dist loadgroup`` (runs before xdist's own hook)."""
     if hasattr(config, "workerinput") or not config.pluginmanager.hasplugin("xdist"):
         return
-    if config.option.numprocesses is not None or config.getoption("usepdb", False):
-        return
-    workers = min(_cores(), MAX_WORKERS)
-    if workers < 2:
-        return
-    config.option.numprocesses = workers
-    if config.option.dist == "no":
+    if config.option.numprocesses is None and not config.getoption("usepdb", False):
+        workers = min(_cores(), MAX_WORKERS)
+        if workers >= 2:
+            config.option.numprocesses = workers
+    if config.option.numprocesses and config.option.dist == "no":
         config.option.dist = "loadgroup"
+        config.option.loadscopereorder = False  # keep the order of pytest_collection_modifyitems
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_configure_node(node: object) -> None:
+    """Tell each xdist worker the controller's ``--dist`` (a worker parses only the command line,
+    so a default set by :func:`pytest_cmdline_main` would not reach it)."""
+    node.workerinput["dist"] = node.config.option.dist  # type: ignore[attr-defined]
 
 
 def pytest_configure(config: pytest.Config) -> None:
     import torch
 
     torch.set_num_threads(1)
+    workerinput = getattr(config, "workerinput", None)
+    if workerinput is not None and workerinput.get("dist") == "loadgroup":
+        config.option.loadgroup = True  # the worker sends its tests' xdist groups
 
 
 def _group_of(item: pytest.Item) -> set[str]:
@@ -88,6 +98,7 @@ def _group_of(item: pytest.Item) -> set[str]:
     return groups
 
 
+@pytest.hookimpl(tryfirst=True)  # before xdist's, which reads the groups
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """Put each test that uses a heavy fixture into that fixture's xdist group (tests that use
     fixtures of several groups join those groups into one)."""
@@ -106,6 +117,18 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     for item, groups in used:
         if groups and item.get_closest_marker("xdist_group") is None:
             item.add_marker(pytest.mark.xdist_group(find(min(groups))))
+    if hasattr(config, "workerinput"):
+        # on xdist workers (the controller hands out work in their collection order): the groups
+        # first, costliest first (the order of HEAVY_FIXTURES), then the slow tests, so that no
+        # long test is left for the end while the other workers idle
+        rank = {g: i for i, g in enumerate(dict.fromkeys(map(find, HEAVY_FIXTURES.values())))}
+
+        def order(item: pytest.Item) -> tuple[int, bool]:
+            mark = item.get_closest_marker("xdist_group")
+            name = (mark.args[0] if mark.args else mark.kwargs.get("name")) if mark else None
+            return rank.get(name, len(rank)), item.get_closest_marker("slow") is None
+
+        items.sort(key=order)
 
 
 @pytest.fixture(autouse=True)
@@ -118,12 +141,26 @@ def _no_ray_left_running() -> Iterator[None]:
         ray.shutdown()
 
 
+def _digests(root: Path) -> dict[str, str]:
+    """sha256 of every file under ``root`` (relative path -> hex digest)."""
+    import hashlib
+
+    return {p.relative_to(root).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(root.rglob("*")) if p.is_file()}
+
+
 @pytest.fixture(scope="session")
-def collected_static_forest(tmp_path_factory: pytest.TempPathFactory) -> Path:
+def collected_static_forest(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
     """2 expert episodes collected on the simulator (static task, forest, seed 3, 32 px, clear, 1
-    worker): one train, one val, no test split. Read-only: copy it before changing it."""
+    worker): one train, one val, no test split. Shared by the analysis and the collection tests,
+    so read-only: a test that changes it must copy it first (checked when the session ends)."""
     from causalnav.data.collect import CollectConfig, collect
 
     out = tmp_path_factory.mktemp("collected") / "static-forest"
-    return collect(CollectConfig(task="static", world="forest", episodes=2, seed=3, image_size=32,
+    path = collect(CollectConfig(task="static", world="forest", episodes=2, seed=3, image_size=32,
                                  weather="clear", out=out, workers=1, progress=False))
+    before = _digests(path)
+    yield path
+    after = _digests(path)
+    changed = sorted(k for k in set(before) | set(after) if before.get(k) != after.get(k))
+    assert not changed, f"a test changed the shared dataset {path}: {changed[:10]} (copy it first)"

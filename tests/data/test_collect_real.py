@@ -97,6 +97,7 @@ def heading_axes_to_world(labels: np.ndarray, quaternions: np.ndarray) -> np.nda
     return out
 
 
+@pytest.mark.slow
 def test_killed_two_worker_collection_resumes_to_the_reference(reference: Path,
                                                                tmp_path: Path) -> None:
     out = tmp_path / "killed"
@@ -164,6 +165,7 @@ def test_scripts_exit_cleanly_with_nothing_on_stderr(tmp_path: Path) -> None:
     assert done.returncode == 0 and done.stderr == ""
 
 
+@pytest.mark.slow
 def test_collection_on_local_ray_equals_local_workers(reference: Path, tmp_path: Path) -> None:
     out = collect(CollectConfig(task="static", world="forest", episodes=2, seed=3, image_size=32,
                                 weather="clear", out=tmp_path / "ray", workers=2, progress=False,

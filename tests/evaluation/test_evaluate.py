@@ -44,6 +44,7 @@ def baselines(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
+@pytest.mark.slow
 def test_records_do_not_depend_on_workers(baselines: Path, tmp_path: Path) -> None:
     one = evaluate(EvalConfig(pilots=("straight", "forward"), trials=3, out=tmp_path, workers=1,
                               progress=False))
@@ -56,6 +57,7 @@ def test_records_do_not_depend_on_workers(baselines: Path, tmp_path: Path) -> No
     assert seeds["expert"] == seeds["straight"] == seeds["forward"]
 
 
+@pytest.mark.slow
 def test_records_on_local_ray_equal_local_workers(baselines: Path, tmp_path: Path) -> None:
     ray = evaluate(EvalConfig(pilots=("straight",), trials=2, out=tmp_path, ray_address="local",
                               workers=2, progress=False))
@@ -63,6 +65,7 @@ def test_records_on_local_ray_equal_local_workers(baselines: Path, tmp_path: Pat
     assert read_records(cell(ray, "straight")) == {k: local[k] for k in range(2)}
 
 
+@pytest.mark.slow
 def test_expert_succeeds_and_forward_fails_under_free(baselines: Path) -> None:
     expert = read_records(cell(baselines, "expert"))
     forward = read_records(cell(baselines, "forward", "free"))
@@ -91,6 +94,7 @@ def test_resume_reuse_and_refusal(tmp_path: Path) -> None:
         evaluate(EvalConfig(pilots=("straight",), trials=3, seed=1, out=tmp_path / "a", progress=False))
 
 
+@pytest.mark.slow
 def test_table_reads_back_what_evaluate_wrote(baselines: Path, tmp_path: Path) -> None:
     table = build_closed_loop_table(baselines)
     for pilot, protocol in (("expert", "paper"), ("straight", "paper"), ("forward", "paper"),

@@ -17,6 +17,8 @@ from causalnav.data.collect import CollectConfig, collect
 from causalnav.data.reader import open_dataset
 from causalnav.training import TrainConfig, build_validation_table, load_policy, train
 
+pytestmark = pytest.mark.slow  # collects 4 episodes at 64 px and trains two models
+
 IMAGE_SIZE = 64
 
 

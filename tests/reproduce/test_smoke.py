@@ -18,6 +18,8 @@ import pytest
 from causalnav.reproduce import Result, load_preset, reproduce
 from causalnav.reproduce.pipeline import STAGES
 
+pytestmark = pytest.mark.slow  # the smoke preset end to end: minutes
+
 
 @pytest.fixture(scope="module")
 def smoke(tmp_path_factory: pytest.TempPathFactory) -> Result:

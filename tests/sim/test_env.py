@@ -159,6 +159,7 @@ def test_a_task_object_is_reset_and_stepped_by_the_env() -> None:
     assert term and reward == 1.0 and info["phase"] == 0 and not info["collision"]
 
 
+@pytest.mark.slow
 def test_gymnasium_env_checker_passes(env: CausalNavEnv) -> None:
     check_env(env, skip_render_check=True)
 

@@ -105,6 +105,7 @@ def test_placement_is_deterministic_and_can_fail(envs: dict[str, gym.Env]) -> No
     assert env.unwrapped.task.target is None and np.isnan(env.unwrapped.marker_positions()[0]).all()
 
 
+@pytest.mark.slow
 def test_straight_crashes_and_the_expert_goes_around(envs: dict[str, gym.Env]) -> None:
     env = envs["causalnav/Forest-v0"]
     straight, expert = [], []

@@ -45,6 +45,7 @@ def _ddp(data: Path, out: Path, epochs: int) -> None:
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
 
 
+@pytest.mark.slow
 def test_two_cpu_processes_train_like_one(make_dataset: Callable[..., Path],
                                           tmp_path: Path) -> None:
     data = make_dataset(tmp_path / "blob", episodes=6, val_fraction=0.2, test_fraction=0.2)

@@ -131,6 +131,7 @@ train(TrainConfig.from_dict(json.loads(sys.argv[1])), callbacks=[Hang()])
 """
 
 
+@pytest.mark.slow
 def test_sigkilled_run_resumes_to_the_same_weights(
     straight_run: Path, small_config: Callable[..., TrainConfig], tmp_path: Path
 ) -> None:

@@ -22,6 +22,7 @@ from causalnav.tasks import rollout
 SIZE = 32
 
 
+@pytest.mark.slow
 def test_the_expert_flies_the_same_episode_on_both(aligned: Any) -> None:
     origin = aligned.origin
     mj = CausalNavEnv("forest", image_size=SIZE, world_kwargs=aligned.world_kwargs, task="static")
@@ -54,6 +55,7 @@ def test_the_expert_flies_the_same_episode_on_both(aligned: Any) -> None:
     assert a["mocap_pos"].shape == m["mocap_pos"].shape
 
 
+@pytest.mark.slow
 def test_collect_two_episodes_through_airsim(aligned: Any, tmp_path: Any, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv(ADDRESS_ENV, aligned.address)  # how `causalnav collect --world airsim` finds it
     out = collect(CollectConfig(task="static", world="airsim", episodes=2, seed=1, image_size=SIZE,
@@ -73,6 +75,7 @@ def test_collect_two_episodes_through_airsim(aligned: Any, tmp_path: Any, monkey
     assert len(WindowDataset(out, "train", window=16, stride=8)) > 0  # training reads it as any dataset
 
 
+@pytest.mark.slow
 def test_evaluate_two_trials_through_airsim(aligned: Any, tmp_path: Any, monkeypatch: pytest.MonkeyPatch) -> None:
     """`causalnav evaluate --world airsim`: one map, seeded starts, ground-truth metrics missing."""
     from causalnav.evaluation import EvalConfig, evaluate, read_records
