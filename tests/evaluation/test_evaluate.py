@@ -75,6 +75,7 @@ def test_expert_succeeds_and_forward_fails_under_free(baselines: Path) -> None:
         assert r["min_clearance"] > 0 and r["path_length"] > 0
 
 
+@pytest.mark.slow
 def test_resume_reuse_and_refusal(tmp_path: Path) -> None:
     config = EvalConfig(pilots=("straight",), trials=3, out=tmp_path / "a", progress=False)
     folder = cell(evaluate(config), "straight")
@@ -198,6 +199,7 @@ def test_cli_evaluate_and_table(tmp_path: Path) -> None:
     shutil.rmtree(tmp_path)
 
 
+@pytest.mark.slow
 def test_pilots_that_do_not_look_fly_once_for_every_weather_and_protocol(tmp_path: Path) -> None:
     """The weather only post-processes the frames, so the blind baselines' flights in fog are
     their clear flights; the expert and straight ignore the protocol. Each is flown once and

@@ -48,6 +48,7 @@ def test_distractor_appears_beside_the_target_and_the_expert_ignores_it() -> Non
     assert outcome.success and not change.summary()["distractor_reached"]
 
 
+@pytest.mark.slow
 def test_evaluate_records_interventions(tmp_path: Path) -> None:
     evaluate(EvalConfig(pilots=("expert",), trials=2, intervention="move-target",
                         intervention_s=1.0, out=tmp_path, progress=False))

@@ -61,6 +61,7 @@ def test_expert_is_deterministic(static_run: FlightResult) -> None:
     assert again.episode.attrs == static_run.episode.attrs
 
 
+@pytest.mark.slow
 def test_chase_expert_follows_the_cube() -> None:
     res = fly_expert_episode(FOREST, "chase", 0, image_size=SIZE)
     assert res.reason == "ok", res
@@ -73,12 +74,14 @@ def test_chase_expert_follows_the_cube() -> None:
     np.testing.assert_allclose(ep["markers"][:, 0], cube)
 
 
+@pytest.mark.slow
 def test_occlusion_expert_completes() -> None:
     res = fly_expert_episode(FOREST, "occlusion", 0, image_size=SIZE)
     assert res.reason == "ok", res
     check_episode(res.episode, "occlusion")
 
 
+@pytest.mark.slow
 def test_hiking_expert_visits_markers_in_turn() -> None:
     task = HikingTask(HikingConfig(n_markers=2))
     res = fly_expert_episode(FOREST, task, 0, image_size=SIZE)
@@ -96,6 +99,7 @@ def test_hiking_expert_visits_markers_in_turn() -> None:
     assert task.phase == 0  # the caller's task object is copied, not mutated
 
 
+@pytest.mark.slow
 def test_static_expert_in_the_neighborhood_under_fog() -> None:
     res = fly_expert_episode("causalnav/Neighborhood-v0", "static", 1000, image_size=SIZE,
                              weather="Fog-v0")
@@ -159,7 +163,7 @@ class _Guarded:
         return self._guard(self.env, self.pilot.act, obs, info)
 
 
-@pytest.mark.parametrize("task", ["static", "chase"])
+@pytest.mark.parametrize("task", ["static", pytest.param("chase", marks=pytest.mark.slow)])
 def test_expert_flies_without_the_worlds_ground_truth(task: str) -> None:
     """The world object (occupancy, free-space sampling, obstacle arrays) raises whenever the
     expert is called; the flight still succeeds, so it plans on its lidar map alone."""

@@ -12,6 +12,7 @@ import torch
 SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "models.py"
 
 
+@pytest.mark.slow
 def test_benchmark_quick_json(capsys: pytest.CaptureFixture[str]) -> None:
     spec = importlib.util.spec_from_file_location("bench_models", SCRIPT)
     assert spec is not None and spec.loader is not None

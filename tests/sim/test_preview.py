@@ -16,6 +16,7 @@ from causalnav.errors import ConfigError
 from causalnav.sim.preview import PreviewConfig, weather_rows
 
 
+@pytest.mark.slow
 def test_preview_command_writes_a_contact_sheet_and_a_video(tmp_path: Path) -> None:
     out, video = tmp_path / "sheet" / "preview.png", tmp_path / "fly.gif"
     result = CliRunner().invoke(app, ["sim", "preview", "--world", "forest", "--weather", "heavy-rain", "--seed", "3",

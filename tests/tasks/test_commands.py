@@ -48,6 +48,7 @@ def test_yaw_rules() -> None:
         direction_to_action([1, 0, 0], yaw=0.0, speed=1.0, rule="sideways")
 
 
+@pytest.mark.slow
 def test_recorded_labels_flown_as_actions_reproduce_the_flight() -> None:
     """An expert episode's labels, turned into actions and flown from the same start, retrace
     its displacement directions (the drone's own lag is the only difference)."""

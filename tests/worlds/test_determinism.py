@@ -62,6 +62,7 @@ print(h.hexdigest())
 """
 
 
+@pytest.mark.slow
 def test_same_world_in_fresh_processes_with_other_hash_seeds() -> None:
     code = f"ARRAYS = {ARRAYS!r}\n{_DIGEST}"
     digests = set()
