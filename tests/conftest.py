@@ -126,7 +126,9 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
         def order(item: pytest.Item) -> tuple[int, bool]:
             mark = item.get_closest_marker("xdist_group")
             name = (mark.args[0] if mark.args else mark.kwargs.get("name")) if mark else None
-            return rank.get(name, len(rank)), item.get_closest_marker("slow") is None
+            if name is not None:  # a group keeps its tests in their collection order
+                return rank.get(name, len(rank)), False
+            return len(rank), item.get_closest_marker("slow") is None
 
         items.sort(key=order)
 
