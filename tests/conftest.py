@@ -77,12 +77,14 @@ def pytest_configure_node(node: object) -> None:
 
 
 def pytest_configure(config: pytest.Config) -> None:
-    import torch
-
-    torch.set_num_threads(1)
     workerinput = getattr(config, "workerinput", None)
     if workerinput is not None and workerinput.get("dist") == "loadgroup":
         config.option.loadgroup = True  # the worker sends its tests' xdist groups
+    if workerinput is None and getattr(config.option, "numprocesses", None):
+        return  # the xdist controller runs no test
+    import torch
+
+    torch.set_num_threads(1)
 
 
 def _group_of(item: pytest.Item) -> set[str]:
