@@ -35,7 +35,7 @@ MAX_WORKERS = 4
 #: fixture the conftest's folder.
 HEAVY_FIXTURES = {
     "tests/reproduce/test_smoke.py::smoke": "smoke",  # the smoke preset: minutes
-    "tests/evaluation/test_evaluate.py::baselines": "eval-baselines",  # 56 closed-loop trials
+    "tests/evaluation/test_evaluate.py::baselines": "eval-baselines",  # 28 closed-loop trials, 2 workers
     "tests::collected_static_forest": "collected",  # collection on the simulator
     "tests/analysis::ncp_run": "collected",
     "tests/analysis::lstm_run": "collected",
