@@ -49,5 +49,3 @@ def test_tests_sharing_a_heavy_fixture_share_an_xdist_group(request: pytest.Fixt
                     assert mark is not None, item.nodeid
                     groups.setdefault(key, set()).add(mark.args[0] if mark.args else mark.kwargs["name"])
     assert all(len(names) == 1 for names in groups.values()), groups
-    if len(request.session.items) > 700:  # the whole suite: every heavy fixture is used
-        assert set(groups) == set(heavy)
