@@ -47,10 +47,10 @@ def _tree(root: Path) -> dict[str, bytes]:
 
 
 @pytest.fixture(scope="module")
-def reference(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("real") / "ref"
-    return collect(CollectConfig(task="static", world="forest", episodes=2, seed=3, image_size=32,
-                                 weather="clear", out=out, workers=1, progress=False))
+def reference(collected_static_forest: Path) -> Path:
+    """The uninterrupted in-process collection of ``ARGS`` (1 worker): the session's
+    :func:`collected_static_forest`, shared with the analysis tests."""
+    return collected_static_forest
 
 
 def test_expert_episodes_are_stored_with_self_describing_attrs(reference: Path) -> None:
@@ -98,6 +98,7 @@ def heading_axes_to_world(labels: np.ndarray, quaternions: np.ndarray) -> np.nda
     return out
 
 
+@pytest.mark.slow
 def test_killed_two_worker_collection_resumes_to_the_reference(reference: Path,
                                                                tmp_path: Path) -> None:
     out = tmp_path / "killed"
@@ -165,6 +166,7 @@ def test_scripts_exit_cleanly_with_nothing_on_stderr(tmp_path: Path) -> None:
     assert done.returncode == 0 and done.stderr == ""
 
 
+@pytest.mark.slow
 def test_collection_on_local_ray_equals_local_workers(reference: Path, tmp_path: Path) -> None:
     out = collect(CollectConfig(task="static", world="forest", episodes=2, seed=3, image_size=32,
                                 weather="clear", out=tmp_path / "ray", workers=2, progress=False,
