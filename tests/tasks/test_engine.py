@@ -30,7 +30,7 @@ from causalnav.sim.registry import close_cached_env
 from causalnav.tasks.engine import fly_attempts, fly_episode, placed
 
 SIZE = 32
-FOREST = "causalnav/Forest-v0"
+FOREST = "causalnav/Forest-v1"
 
 
 def _records(env: Any, pilot: Any, seed: int, options: dict[str, Any] | None = None) -> dict[str, Any]:
