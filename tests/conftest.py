@@ -16,8 +16,9 @@ from __future__ import annotations
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
-# one thread per process: the workers (and the worker processes some tests start) share the cores
-for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+# one thread per process: the workers (and the worker processes some tests start) share the cores;
+# LP_NUM_THREADS: Mesa's rasteriser too (frames do not depend on it: tests/sim/test_culling.py)
+for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "LP_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import sys  # noqa: E402
