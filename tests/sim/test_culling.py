@@ -56,7 +56,8 @@ def pair(request: pytest.FixtureRequest):
         env.close()
 
 
-@pytest.mark.parametrize("size", [32, 64, 128])
+@pytest.mark.parametrize("size", [pytest.param(32, marks=pytest.mark.slow), 64,
+                                  pytest.param(128, marks=pytest.mark.slow)])
 def test_culled_and_unculled_frames_are_bit_identical_under_every_weather(size: int) -> None:
     """Random states (positions, headings, pitches) of both worlds: RGB, depth and segmentation of
     the culled render equal the unculled render bit for bit, and so does every weather applied to
@@ -205,6 +206,7 @@ def test_rerendering_refuses_a_recorded_world_of_another_version() -> None:
         "world_kwargs": {k: v for k, v in attrs["world"].items() if k not in ("kind", "seed", "tile_size")}}
 
 
+@pytest.mark.slow
 def test_new_datasets_record_the_tiled_world_and_re_render(tmp_path: Path) -> None:
     """A collection on the default world records `-v1` and its tile size, and re-renders exactly."""
     from causalnav.data.collect import CollectConfig, collect
@@ -222,6 +224,7 @@ def test_new_datasets_record_the_tiled_world_and_re_render(tmp_path: Path) -> No
     np.testing.assert_array_equal(frames.rgb, ds.read(slot, "image")[rows])
 
 
+@pytest.mark.slow
 def test_frames_do_not_depend_on_the_rasteriser_thread_count(tmp_path: Path) -> None:
     """Worker processes render with ``LP_NUM_THREADS=1`` (causalnav.parallel): the same frames as
     Mesa's default thread count."""

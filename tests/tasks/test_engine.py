@@ -51,8 +51,8 @@ def _assert_same(a: dict[str, Any], b: dict[str, Any]) -> None:
 
 @pytest.mark.parametrize(("task", "pilot", "seeds", "world"), [
     ("static", lambda: ExpertPilot(ExpertConfig()), [3, 2], False),
-    ("occlusion", lambda: StraightPilot(), [0, 7, 1], True),
-    ("hiking", lambda: ForwardPilot("free", 2.0), [4, 5, 6], True),
+    pytest.param("occlusion", lambda: StraightPilot(), [0, 7, 1], True, marks=pytest.mark.slow),
+    pytest.param("hiking", lambda: ForwardPilot("free", 2.0), [4, 5, 6], True, marks=pytest.mark.slow),
 ])
 def test_episode_k_is_the_same_after_other_episodes_on_the_same_env(
         task: str, pilot: Any, seeds: list[int], world: bool) -> None:
@@ -73,6 +73,7 @@ def test_episode_k_is_the_same_after_other_episodes_on_the_same_env(
         fresh.close()
 
 
+@pytest.mark.slow
 def test_a_collected_slot_is_the_episode_a_fresh_env_records(tmp_path: Any) -> None:
     """``collect`` flies every slot on one env (one worker); the last slot's episode equals the
     expert flown alone in a fresh env with that slot's kept seed."""
