@@ -122,7 +122,7 @@ def test_every_stage_and_top_level_module_has_a_rule() -> None:
 
 
 @pytest.mark.parametrize("unit", list(RULES))
-def test_each_stage_imports_only_what_it_may(unit: str) -> None:
+def test_stage_imports_only_what_it_may(unit: str) -> None:
     assert violations(unit) == []
 
 
