@@ -69,17 +69,3 @@ def test_plan_pairs_runs_with_the_cells_of_their_task(tmp_path: Path) -> None:
         assert runs and all(f"yaw-{yaw}" in p for p in runs)
         assert {"expert", "straight", "forward"} <= set(c.pilots)
     assert any(c.intervention == "move-target" for c in configs)
-
-
-def test_the_evaluate_time_limit_reaches_every_evaluation(tmp_path: Path) -> None:
-    """smoke flies 15 s trials (its 1-epoch networks fly to the limit); quick and paper the
-    paper's 30 s; a limit that is not a positive number is refused."""
-    assert load_preset("quick").evaluate.time_limit_s == load_preset("paper").evaluate.time_limit_s == 30.0
-    configs = Plan.of(load_preset("smoke"), tmp_path).evaluations()
-    assert configs and {c.time_limit_s for c in configs} == {15.0}
-    text = load_preset("smoke").to_toml()
-    bad = tmp_path / "bad.toml"
-    for value in ("0.0", "-3", "true", '"ten"'):
-        bad.write_text(text.replace("time_limit_s = 15.0", f"time_limit_s = {value}"))
-        with pytest.raises(ConfigError, match=r"\[evaluate\] time_limit_s = .* must be a positive number"):
-            load_preset(bad)

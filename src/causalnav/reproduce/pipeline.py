@@ -102,7 +102,6 @@ class Plan:
                         continue
                     common = {"cells": (cell.name,), "world": world, "protocol": protocol,
                               "trials": e.trials, "seed": self.preset.seed, "workers": e.workers,
-                              "time_limit_s": e.time_limit_s,
                               "out": self.out / "evals", "ray_address": ray_address, "progress": False}
                     configs.append(EvalConfig(pilots=pilots, video=e.video, **common))
                     if cell.task in STATIC_TASKS and cell.weather == "Clear-v0" and cell.task == "static":

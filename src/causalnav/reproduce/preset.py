@@ -115,8 +115,6 @@ class EvaluateStage:
     interventions: tuple[str, ...] = ()
     workers: int = 2
     video: int = 1
-    #: simulated seconds per trial (the authors' configs: 30)
-    time_limit_s: float = 30.0
 
     def __post_init__(self) -> None:
         from causalnav.evaluation.cells import resolve_cells
@@ -135,10 +133,6 @@ class EvaluateStage:
         _positive("evaluate", "trials", self.trials)
         _positive("evaluate", "workers", self.workers)
         _positive("evaluate", "video", self.video, zero=True)
-        limit = self.time_limit_s
-        if isinstance(limit, bool) or not isinstance(limit, int | float) or not 0 < limit < float("inf"):
-            raise ConfigError(f"[evaluate] time_limit_s = {limit!r} must be a positive number of seconds")
-        object.__setattr__(self, "time_limit_s", float(limit))
 
 
 @dataclass(frozen=True)
