@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from causalnav.evaluation.pilots import BASELINES
+from causalnav.pilots import BASELINES
 
 SUPPORTS, CONTRADICTS, CANNOT_TELL, NO_DATA = ("supports", "contradicts",
                                                "cannot tell apart at this sample size", "no data")

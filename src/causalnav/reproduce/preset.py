@@ -6,7 +6,7 @@ an unknown one is named with the allowed ones.
 
 A preset's ``[data] yaw`` list decides the protocols: data recorded with ``yaw = "target"``
 (the paper's) is flown under the ``paper`` protocol, data recorded with ``"velocity"`` under
-``free`` (see :mod:`causalnav.evaluation.pilots`).
+``free`` (see :mod:`causalnav.pilots`).
 """
 
 from __future__ import annotations
@@ -119,7 +119,7 @@ class EvaluateStage:
     def __post_init__(self) -> None:
         from causalnav.evaluation.cells import resolve_cells
         from causalnav.evaluation.interventions import INTERVENTIONS
-        from causalnav.evaluation.pilots import BASELINES
+        from causalnav.pilots import BASELINES
 
         for name in ("cells", "baselines", "interventions"):
             object.__setattr__(self, name, _strings("evaluate", name, getattr(self, name)))
