@@ -125,7 +125,8 @@ def recorded_world_kwargs(attrs: dict[str, Any], where: str) -> dict[str, Any]:
     recorded (datasets from before tiles have no ``tile_size``: whole-map meshes, the ``-v0``
     worlds). ``DataError`` naming both when the recorded tiles do not fit the recorded env id's
     world version (``-v0`` merges over the whole map, ``-v1`` per tile)."""
-    from causalnav.sim.registry import WORLD_TILES
+    from causalnav.errors import ConfigError
+    from causalnav.sim.registry import WORLD_TILES, check_world_version
 
     world = attrs.get("world")
     env_id = str(attrs.get("env_id"))
@@ -133,12 +134,12 @@ def recorded_world_kwargs(attrs: dict[str, Any], where: str) -> dict[str, Any]:
         return {}
     kwargs = {k: v for k, v in world.items() if k not in ("kind", "seed")}
     tile = kwargs.get("tile_size")
-    if (tile is None) != (WORLD_TILES[env_id] is None):
-        fitting = [e for e, t in WORLD_TILES.items() if (t is None) == (tile is None)]
-        raise DataError(f"{where} was recorded with world tile_size={tile!r}, which is not the world "
-                        f"version of its env id {env_id!r} (tile_size={WORLD_TILES[env_id]!r}); "
-                        f"tile_size={tile!r} is rendered by {', '.join(fitting)}: the dataset's "
-                        "attributes were changed by hand, or it was written by another causalnav")
+    try:
+        check_world_version(env_id, tile)
+    except ConfigError as err:
+        raise DataError(f"{where} was recorded with world tile_size={tile!r} and env id {env_id!r}, "
+                        f"which do not fit ({err}): the dataset's attributes were changed by hand, "
+                        "or it was written by another causalnav") from err
     return {"world_kwargs": kwargs}
 
 

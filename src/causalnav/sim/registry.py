@@ -148,19 +148,26 @@ def _mujoco_env(world: str, weather: Any = "Clear-v0", intensity: float = 1.0, *
     return WeatherWrapper(env, weather_obj)
 
 
-def make_world_version(env_id: str, **kwargs: Any) -> gym.Env:
-    """The env of a procedural world version (``causalnav/Forest-v1``, ...): `_mujoco_env` with the
-    version's tile size in ``world_kwargs``. A ``tile_size`` given in ``world_kwargs`` must fit the
-    version: None (whole-map meshes) is ``-v0``, a size in metres is ``-v1``."""
+def check_world_version(env_id: str, tile_size: float | None) -> None:
+    """``ConfigError`` when ``tile_size`` does not fit the world version of ``env_id`` (None,
+    whole-map meshes, is ``-v0``; a size in metres is ``-v1``), naming the ids that fit."""
     from causalnav.errors import ConfigError
 
     tile = WORLD_TILES[env_id]
+    if (tile_size is None) != (tile is None):
+        versions = [e for e, t in WORLD_TILES.items()
+                    if ENV_WORLDS[e] == ENV_WORLDS[env_id] and (t is None) == (tile_size is None)]
+        raise ConfigError(f"{env_id} builds its visuals with tile_size={tile!r}, not {tile_size!r}; "
+                          f"for tile_size={tile_size!r} use {', '.join(versions)}")
+
+
+def make_world_version(env_id: str, **kwargs: Any) -> gym.Env:
+    """The env of a procedural world version (``causalnav/Forest-v1``, ...): `_mujoco_env` with the
+    version's tile size in ``world_kwargs``. A ``tile_size`` given in ``world_kwargs`` must fit the
+    version (:func:`check_world_version`)."""
     world_kwargs = dict(kwargs.pop("world_kwargs", None) or {})
-    asked = world_kwargs.get("tile_size", tile)
-    if (asked is None) != (tile is None):
-        versions = [e for e, t in WORLD_TILES.items() if ENV_WORLDS[e] == ENV_WORLDS[env_id] and (t is None) == (asked is None)]
-        raise ConfigError(f"{env_id} builds its visuals with tile_size={tile!r}, not {asked!r}; "
-                          f"for tile_size={asked!r} use {', '.join(versions)}")
+    asked = world_kwargs.get("tile_size", WORLD_TILES[env_id])
+    check_world_version(env_id, asked)
     world_kwargs["tile_size"] = asked
     return _mujoco_env(ENV_WORLDS[env_id], world_kwargs=world_kwargs, **kwargs)
 
