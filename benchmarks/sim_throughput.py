@@ -27,6 +27,8 @@ import causalnav  # noqa: F401  (headless GL before mujoco)
 from causalnav.sim.camera import CameraRenderer
 from causalnav.sim.registry import DEFAULT_ENV_IDS
 
+#: The whole-map (-v0) env of each world: the reference of the figures measured before tiles.
+WHOLE_MAP_ENV_IDS = {"forest": "causalnav/Forest-v0", "neighborhood": "causalnav/Neighborhood-v0"}
 TARGETS = {"env_step_culled_vs_unculled_64": 2.5, "env_step_culled_vs_unculled_128": 2.5,
            "culled_frames_identical": 1.0, "env_step_vs_bare_render": 0.6, "merged_vs_per_geom": 2.0, "lidar_sweeps_per_s": 50.0, "env_rss_mb": 500.0}
 
@@ -124,7 +126,7 @@ def culling_rates(world: str, size: int, seconds: float, rounds: int, seed: int,
                   weather: str) -> dict[str, float]:
     """env.step rates (hovering, turning) of the culled -v1 env, the same env unculled, and the
     whole-map -v0 env, measured alternately."""
-    v0 = {"forest": "causalnav/Forest-v0", "neighborhood": "causalnav/Neighborhood-v0"}[world]
+    v0 = WHOLE_MAP_ENV_IDS[world]
     envs = {"culled": gym.make(DEFAULT_ENV_IDS[world], weather=weather, image_size=size, cull=True),
             "unculled": gym.make(DEFAULT_ENV_IDS[world], weather=weather, image_size=size, cull=False),
             "v0": gym.make(v0, weather=weather, image_size=size, cull=False)}
@@ -208,7 +210,7 @@ def main() -> None:
             for size in (64, 128)}
     same = [frames_identical(w, (32, 64, 128), args.states, args.seed) for w in ("forest", "neighborhood")]
     identical = sum(s for s, _ in same) / sum(n for _, n in same)
-    env_id = {"forest": "causalnav/Forest-v0", "neighborhood": "causalnav/Neighborhood-v0"}[args.world]
+    env_id = WHOLE_MAP_ENV_IDS[args.world]
     env = gym.make(env_id, weather=args.weather, image_size=128)
     step = Hover(env, args.seed)
     base = env.unwrapped
