@@ -23,6 +23,9 @@ def collect_command(
     yaw: Annotated[str, typer.Option(help="Expert's heading while recording: target (faces the marker, the paper's) or velocity (follows its motion; for the free protocol).")] = "target",
     ray_address: Annotated[str | None, typer.Option(help="Run on Ray: 'local' starts one on this machine, else a cluster address (pip install -e '.[cluster]'; every node must see --out).")] = None,
     progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
+    noise: Annotated[float, typer.Option(help="DART: std of the noise (m/s) added to each horizontal component of the expert's executed command; the label stays its clean command (0: none).")] = 0.0,
+    noise_hold: Annotated[float, typer.Option(help="Seconds each noise draw is held (time-correlated noise).")] = 0.5,
+    start_yaw_offset: Annotated[float, typer.Option(help="The target starts at least this many degrees off the camera axis, still in view (static-target tasks; < 35 with the default camera).")] = 0.0,
 ) -> None:
     """Collect expert episodes into OUT; rerun the same command to resume after an interruption."""
     from causalnav.data.collect import CollectConfig, collect
@@ -36,7 +39,7 @@ def collect_command(
         weather=weather, out=out, workers=workers, max_attempts=max_attempts,
         val_fraction=val_fraction, test_fraction=test_fraction, ray_address=ray_address,
         progress=progress,
-        expert={"yaw": yaw},
+        expert={"yaw": yaw}, noise=noise, noise_hold=noise_hold, start_yaw_offset=start_yaw_offset,
     )
     root = collect(config)
     summary = dataset_summary(root, labels=False)

@@ -63,6 +63,9 @@ def register(app: typer.Typer) -> None:
         in_memory: Annotated[bool, typer.Option(help="Load the images into RAM once.")] = False,
         progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
         set_: Annotated[list[str] | None, typer.Option("--set", help="Model setting KEY=VALUE, repeatable.")] = None,
+        label: Annotated[str, typer.Option(help="Training labels: displacement (the paper's: the flown motion) or expert (the expert's label of each state; datasets collected since format 2).")] = "displacement",
+        extra_data: Annotated[list[Path] | None, typer.Option("--extra-data", help="Another dataset whose every episode trains too (e.g. a DAgger round); repeatable. Validation and test stay on --data.")] = None,
+        init_from: Annotated[Path | None, typer.Option(help="Warm start: begin from this run's best weights (same model and image size).")] = None,
     ) -> None:
         """Train a model on a dataset with the paper's protocol; rerun to resume."""
         from rich.console import Console
@@ -78,7 +81,9 @@ def register(app: typer.Typer) -> None:
                 devices=devices, strategy=strategy,
                 precision=precision, limit_train_batches=limit_batches,
                 limit_val_batches=limit_val_batches, model_overrides=overrides,
-                threads=threads, in_memory=in_memory, progress_bar=progress,
+                threads=threads, in_memory=in_memory, progress_bar=progress, label=label,
+                extra_data=tuple(str(p) for p in extra_data or ()),
+                init_from=None if init_from is None else str(init_from),
             )
             for m in (model or ["ncp"])
             for s in (seed or [0])

@@ -96,7 +96,12 @@ class CollectConfig:
     its dict (``None``: its defaults); ``ray_address``: run on a Ray cluster instead of local processes
     (all nodes must see ``out``); ``progress``: show a progress bar; ``flight_fn``: the function
     that flies and records one episode (``fly_expert_episode``'s signature), as
-    ``module:function``, or ``"expert"`` for the expert (was ``pilot`` before the rename).
+    ``module:function``, or ``"expert"`` for the expert (was ``pilot`` before the rename);
+    ``noise``: standard deviation (m/s) of the noise injected into each horizontal component of
+    the expert's executed command (DART; 0: none), the label staying its clean command;
+    ``noise_hold``: seconds each noise draw is held (time-correlated); ``start_yaw_offset``:
+    the target starts at least this many degrees off the camera axis (still in view; tasks
+    with a static target: ``static``, ``static-detour``, ``occlusion``).
     """
 
     task: str = "static"
@@ -114,6 +119,9 @@ class CollectConfig:
     ray_address: str | None = None
     progress: bool = True
     flight_fn: str = DEFAULT_FLIGHT_FN
+    noise: float = 0.0
+    noise_hold: float = 0.5
+    start_yaw_offset: float = 0.0
     env_id: str = field(init=False)
 
     def __post_init__(self) -> None:
@@ -152,6 +160,24 @@ class CollectConfig:
                     f"unknown task {self.task!r}; known tasks: {', '.join(task_names())}"
                 )
             self.resolved_expert()  # a bad expert dict fails here, naming the field
+        self.noise_config()  # a negative noise level fails here
+        if self.noise > 0 and self.flight_fn != DEFAULT_FLIGHT_FN:
+            raise ConfigError(f"--noise is injected into the expert's flight; flight_fn "
+                              f"{self.flight_fn!r} flies its own")
+        if self.start_yaw_offset:
+            from causalnav.tasks.protocol import make_task
+
+            make_task(self.task, self.task_options())  # an offset out of view fails here
+
+    def noise_config(self) -> Any:
+        """The :class:`~causalnav.expert.shadow.NoiseConfig` of ``noise`` and ``noise_hold``."""
+        from causalnav.expert.shadow import NoiseConfig
+
+        return NoiseConfig(sigma=self.noise, hold_s=self.noise_hold)
+
+    def task_options(self) -> dict[str, Any]:
+        """Fields of the task's config set by the collection (``start_yaw_offset``)."""
+        return {"min_bearing_deg": float(self.start_yaw_offset)} if self.start_yaw_offset else {}
 
     def resolved_expert(self) -> Any:
         """``expert`` for the flight function: ``ExpertConfig()`` when ``None`` and a dict turned into an
@@ -175,6 +201,9 @@ class CollectConfig:
             "weather": self.weather, "image_size": self.image_size, "seed": self.seed,
             "episodes": self.episodes, "expert": _as_dict(self.resolved_expert()),
             FLIGHT_FN_KEY: self.flight_fn,
+            # only when set, so that datasets collected before these options resume
+            **({"noise": self.noise_config().to_dict()} if self.noise > 0 else {}),
+            **({"task_options": self.task_options()} if self.task_options() else {}),
         }
 
 
@@ -193,6 +222,8 @@ class SlotJob:
     max_attempts: int
     split: str
     flight_fn: str
+    noise: Any = None
+    task_options: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -220,10 +251,10 @@ def _attempt_flier(job: SlotJob) -> Callable[[int], Any]:
 
     expert = job.expert if isinstance(job.expert, ExpertConfig) else ExpertConfig.from_dict(_as_dict(job.expert))
     env = cached_env(job.env_id, task=job.task, weather=job.weather, image_size=job.image_size,
-                     max_steps=expert_steps(expert))
+                     max_steps=expert_steps(expert), task_options=job.task_options)
     return lambda attempt: record_expert_flight(env, job.env_id, episode_seed(job.seed, job.slot, attempt),
                                                 expert=expert, weather=job.weather,
-                                                image_size=job.image_size)
+                                                image_size=job.image_size, noise=job.noise)
 
 
 def fly_slot(job: SlotJob) -> SlotResult:
@@ -300,7 +331,9 @@ def collect(config: CollectConfig, on_result: Callable[[SlotResult], None] | Non
         SlotJob(root=str(config.out), slot=k, seed=config.seed, env_id=config.env_id,
                 task=config.task, weather=config.weather, image_size=config.image_size,
                 expert=expert, max_attempts=config.max_attempts, split=writer.split_of(k),
-                flight_fn=config.flight_fn)
+                flight_fn=config.flight_fn,
+                noise=config.noise_config() if config.noise > 0 else None,
+                task_options=config.task_options())
         for k in todo
     ]
     results = run_jobs(fly_slot, jobs, config.workers, config.ray_address)

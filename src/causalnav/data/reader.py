@@ -17,13 +17,14 @@ from typing import Any, Literal
 import numpy as np
 
 from causalnav.data.manifest import SPLITS, EpisodeEntry, Manifest, read_manifest
-from causalnav.data.schema import ARRAY_NAMES, ARRAY_SPECS, IMAGE, Episode
+from causalnav.data.schema import ARRAY_NAMES, ARRAY_SPECS, IMAGE, LABEL_ARRAYS, Episode
 from causalnav.data.store import (
     EPISODE_META,
     EPISODES_GROUP,
     CorruptEpisodeWarning,
     check_episode_group,
     episode_checksum,
+    stored_arrays,
     verify_episode_data,
 )
 from causalnav.errors import ConfigError, DataError
@@ -91,6 +92,14 @@ class Dataset:
         self.entry(slot)
         return self._attrs[slot]
 
+    def array_names(self, slot: int) -> tuple[str, ...]:
+        """The schema arrays episode ``slot`` holds (format 1 episodes: no label arrays)."""
+        return stored_arrays(self.attrs(slot))
+
+    def has_expert_labels(self, slot: int) -> bool:
+        """Whether episode ``slot`` carries the expert labels (dataset format 2)."""
+        return all(n in self.array_names(slot) for n in LABEL_ARRAYS)
+
     def array(self, slot: int, name: str) -> Any:
         """The ``zarr.Array`` ``name`` of episode ``slot`` (opened once per process)."""
         import zarr
@@ -101,6 +110,10 @@ class Dataset:
         if key not in self._arrays:
             if name not in ARRAY_SPECS:
                 raise ConfigError(f"unknown array {name!r}; arrays: {list(ARRAY_NAMES)}")
+            if name not in self.array_names(slot):
+                raise DataError(f"episode {self.entry(slot).name} of {self.root} holds no {name!r} "
+                                "array (written in dataset format 1, before expert labels); "
+                                "re-collect it to get them")
             path = self.root / EPISODES_GROUP / self.entry(slot).name / name
             self._arrays[key] = zarr.open_array(str(path), mode="r", zarr_format=3)
         return self._arrays[key]
@@ -123,7 +136,7 @@ class Dataset:
 
     def read_episode(self, slot: int) -> Episode:
         """The whole episode ``slot``, checked against its stored SHA-256."""
-        arrays = {name: self.read(slot, name) for name in ARRAY_NAMES}
+        arrays = {name: self.read(slot, name) for name in self.array_names(slot)}
         got, want = episode_checksum(arrays), self.entry(slot).checksum
         if got != want:
             raise DataError(

@@ -18,6 +18,17 @@ the number of markers, ``M`` the number of mocap bodies.
 | ``qpos``     | float64 | (T, nq)       | MuJoCo qpos, for re-rendering                   |
 | ``qvel``     | float64 | (T, nv)       | MuJoCo qvel                                     |
 | ``mocap_pos``| float64 | (T, M, 3)     | MuJoCo mocap body positions                     |
+| ``label``    | float32 | (T, 3)        | the expert's wanted direction, heading frame    |
+|              |         |               | (unit; NaN where it could not label the state)  |
+| ``flown_by`` | int8    | (T,)          | who flew the step: 0 expert, 1 learner, 2 noise |
+|              |         |               | (the expert's command plus injected noise)      |
+| ``labelled`` | bool    | (T,)          | whether the expert could label the state        |
+
+The last three (:data:`LABEL_ARRAYS`) are the expert labels of dataset format 2: every episode
+written since carries them; episodes of format 1 (written before) have none, and read with the
+displacement labels of :mod:`causalnav.data.labels` only. The label is the direction the expert
+*wants* to fly from the recorded state (its pure-pursuit velocity, before its acceleration
+limit), so it depends on the state alone, not on who flew the steps before.
 
 Attributes (JSON-able dict, keys in :data:`REQUIRED_ATTRS` must be present; the others in
 :data:`KNOWN_ATTRS` are recommended): ``env_id``, ``task``, ``weather``, ``episode_seed``,
@@ -54,6 +65,14 @@ COLLISION = "collision"
 QPOS = "qpos"
 QVEL = "qvel"
 MOCAP_POS = "mocap_pos"
+LABEL = "label"
+FLOWN_BY = "flown_by"
+LABELLED = "labelled"
+
+#: ``flown_by`` codes: the expert's clean command, the learner's command, the expert's command
+#: with injected noise.
+FLOWN_BY_EXPERT, FLOWN_BY_LEARNER, FLOWN_BY_NOISE = 0, 1, 2
+FLOWN_BY_NAMES = {FLOWN_BY_EXPERT: "expert", FLOWN_BY_LEARNER: "learner", FLOWN_BY_NOISE: "noise"}
 
 #: name -> (dtype, trailing shape). ``None`` in the trailing shape means "any size"; the string
 #: ``"image"`` is resolved to (H, W, 3). The leading axis is always T.
@@ -70,9 +89,22 @@ ARRAY_SPECS: dict[str, tuple[np.dtype, tuple[int | None, ...]]] = {
     QPOS: (np.dtype(np.float64), (None,)),
     QVEL: (np.dtype(np.float64), (None,)),
     MOCAP_POS: (np.dtype(np.float64), (None, 3)),
+    LABEL: (np.dtype(np.float32), (3,)),
+    FLOWN_BY: (np.dtype(np.int8), ()),
+    LABELLED: (np.dtype(np.bool_), ()),
 }
 #: All array names, in storage order.
 ARRAY_NAMES: tuple[str, ...] = tuple(ARRAY_SPECS)
+#: The expert-label arrays (dataset format 2): present together or not at all.
+LABEL_ARRAYS: tuple[str, ...] = (LABEL, FLOWN_BY, LABELLED)
+#: The arrays every episode holds (all of dataset format 1).
+BASE_ARRAYS: tuple[str, ...] = tuple(n for n in ARRAY_NAMES if n not in LABEL_ARRAYS)
+
+
+def present_arrays(names: object) -> tuple[str, ...]:
+    """The schema arrays among ``names``, in storage order."""
+    have = set(names)  # type: ignore[call-overload]
+    return tuple(n for n in ARRAY_NAMES if n in have)
 
 REQUIRED_ATTRS: tuple[str, ...] = (
     "env_id",
@@ -87,6 +119,10 @@ REQUIRED_ATTRS: tuple[str, ...] = (
 PILOT_CONFIG = "pilot_config"
 #: The episode attribute holding the recorded pilot's counters (was ``expert_stats``).
 PILOT_STATS = "pilot_stats"
+#: The episode attribute holding the rule of a shadowed flight: the learner's name, the
+#: expert's share of control ``beta``, ``hold_s``, and the injected ``noise`` (absent for the
+#: bare expert).
+SHADOW = "shadow"
 KNOWN_ATTRS: tuple[str, ...] = (
     *REQUIRED_ATTRS,
     "world",
@@ -94,6 +130,7 @@ KNOWN_ATTRS: tuple[str, ...] = (
     "weather_intensity",
     PILOT_CONFIG,
     PILOT_STATS,
+    SHADOW,
     "camera",
     "code_version",
     "reason",
@@ -147,22 +184,37 @@ class Episode:
     def __getitem__(self, name: str) -> np.ndarray:
         return self.arrays[name]
 
+    @property
+    def array_names(self) -> tuple[str, ...]:
+        """The schema arrays this episode holds, in storage order."""
+        return present_arrays(self.arrays)
+
+    @property
+    def has_expert_labels(self) -> bool:
+        """Whether it carries the expert-label arrays (:data:`LABEL_ARRAYS`)."""
+        return all(n in self.arrays for n in LABEL_ARRAYS)
+
     def validate(self) -> Episode:
         """Check array names, dtypes and shapes, equal lengths and the attrs; return ``self``.
 
         Raises :class:`~causalnav.errors.DataError` naming the first problem found.
         """
-        missing = [n for n in ARRAY_NAMES if n not in self.arrays]
+        missing = [n for n in BASE_ARRAYS if n not in self.arrays]
         extra = [n for n in self.arrays if n not in ARRAY_SPECS]
         if missing or extra:
             raise DataError(
                 f"episode arrays do not match the schema: missing {missing}, unexpected {extra}; "
-                f"expected exactly {list(ARRAY_NAMES)}"
+                f"expected {list(BASE_ARRAYS)}, and optionally all of {list(LABEL_ARRAYS)}"
             )
+        labels = [n for n in LABEL_ARRAYS if n in self.arrays]
+        if labels and len(labels) != len(LABEL_ARRAYS):
+            raise DataError(f"episode holds the label arrays {labels} but not all of "
+                            f"{list(LABEL_ARRAYS)}; give all three or none")
         length = self.length
         if length < 1:
             raise DataError("episode has no records (T = 0); keep only episodes with records")
-        for name, (dtype, trailing) in ARRAY_SPECS.items():
+        for name in self.array_names:
+            dtype, trailing = ARRAY_SPECS[name]
             arr = self.arrays[name]
             if not isinstance(arr, np.ndarray):
                 raise DataError(f"episode array {name!r} is a {type(arr).__name__}, not a numpy array")
@@ -183,6 +235,11 @@ class Episode:
                     raise DataError(
                         f"episode array {name!r} has shape {arr.shape}; axis {axis} must be {want}"
                     )
+        if self.has_expert_labels:
+            flown = self.arrays[FLOWN_BY]
+            if flown.size and not np.isin(flown, list(FLOWN_BY_NAMES)).all():
+                raise DataError(f"episode array {FLOWN_BY!r} holds codes other than "
+                                f"{FLOWN_BY_NAMES}")
         h, w = self.image_size
         if h < 1 or w < 1:
             raise DataError(f"episode images have size {h}x{w}; they must be at least 1x1")

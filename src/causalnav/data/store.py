@@ -3,7 +3,7 @@
 A dataset folder is one Zarr v3 store::
 
     DATASET/
-      zarr.json             root group, attrs {"causalnav": "dataset", "format_version": 1}
+      zarr.json             root group, attrs {"causalnav": "dataset", "format_version": 2}
       manifest.json         see :mod:`causalnav.data.manifest`
       episodes/zarr.json    group
       episodes/000042/      one group per episode: attrs = episode attrs + "causalnav_episode"
@@ -51,7 +51,7 @@ from causalnav.data.manifest import (
     slot_name,
     write_manifest,
 )
-from causalnav.data.schema import ARRAY_NAMES, ARRAY_SPECS, IMAGE, Episode
+from causalnav.data.schema import ARRAY_SPECS, BASE_ARRAYS, IMAGE, Episode, present_arrays
 from causalnav.errors import ConfigError, DataError
 
 # Multi-threaded Blosc writes the blocks of a chunk in the order its threads finish them: valid,
@@ -63,7 +63,9 @@ EPISODES_GROUP = "episodes"
 PARTIAL_DIR = ".partial"
 CORRUPT_DIR = ".corrupt"
 EPISODE_META = "causalnav_episode"
-ROOT_ATTRS = {"causalnav": "dataset", "format_version": 1}
+#: format 2 added the expert-label arrays (:data:`causalnav.data.schema.LABEL_ARRAYS`); the
+#: readers take both formats.
+ROOT_ATTRS = {"causalnav": "dataset", "format_version": 2}
 #: Frames per image chunk: a 65-record window touches 3 chunks.
 IMAGE_CHUNK_FRAMES = 32
 
@@ -86,9 +88,10 @@ def _chunks(name: str, shape: tuple[int, ...]) -> tuple[int, ...]:
 
 
 def episode_checksum(arrays: dict[str, np.ndarray]) -> str:
-    """``"sha256:<hex>"`` over every schema array's name, dtype, shape and bytes, in schema order."""
+    """``"sha256:<hex>"`` over the name, dtype, shape and bytes of every schema array present, in
+    schema order (an episode of format 1, without label arrays, keeps the checksum it had)."""
     h = hashlib.sha256()
-    for name in ARRAY_NAMES:
+    for name in present_arrays(arrays):
         arr = np.ascontiguousarray(arrays[name])
         h.update(f"{name}|{arr.dtype.str}|{arr.shape}|".encode())
         h.update(arr.tobytes())
@@ -126,13 +129,13 @@ def write_episode_group(
     meta = {
         "slot": slot, "seed": int(seed), "attempt": int(attempt), "length": episode.length,
         "split": split, "checksum": checksum, "failures": list(failures),
-        "arrays": {n: [ARRAY_SPECS[n][0].str, list(episode.arrays[n].shape)] for n in ARRAY_NAMES},
+        "arrays": {n: [ARRAY_SPECS[n][0].str, list(episode.arrays[n].shape)] for n in episode.array_names},
     }
     attrs = {"code_version": code_version(), **episode.attrs, EPISODE_META: meta}
     tmp = root / PARTIAL_DIR / f"{name}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
     tmp.parent.mkdir(parents=True, exist_ok=True)
     group = zarr.open_group(str(tmp), mode="w", zarr_format=3, attributes=attrs)
-    for arr_name in ARRAY_NAMES:
+    for arr_name in episode.array_names:
         data = episode.arrays[arr_name]
         arr = group.create_array(
             arr_name, shape=data.shape, dtype=data.dtype, chunks=_chunks(arr_name, data.shape),
@@ -173,7 +176,10 @@ def check_episode_group(group_dir: Path) -> dict[str, Any]:
         recorded = meta["arrays"]
     except (OSError, ValueError, KeyError, TypeError) as err:
         raise DataError(f"{group_dir}: episode metadata missing or unreadable ({err!r})") from err
-    for name in ARRAY_NAMES:
+    missing = [n for n in BASE_ARRAYS if n not in recorded]
+    if missing:
+        raise DataError(f"{group_dir}: the episode metadata lists no {missing} arrays")
+    for name in stored_arrays(attrs):
         adir = group_dir / name
         try:
             doc = json.loads((adir / "zarr.json").read_text())
@@ -194,11 +200,18 @@ def check_episode_group(group_dir: Path) -> dict[str, Any]:
     return attrs
 
 
+def stored_arrays(attrs: dict[str, Any]) -> tuple[str, ...]:
+    """The schema arrays an episode group holds, from its attributes (``EPISODE_META``), in
+    storage order: every array for format 2, no label arrays for format 1."""
+    return present_arrays(attrs[EPISODE_META]["arrays"])
+
+
 def verify_episode_data(group_dir: Path, checksum: str) -> None:
     """Full check of one episode group: decode every array and compare the episode's SHA-256
     with ``checksum``; ``DataError`` saying what is wrong (a damaged chunk fails its CRC32C)."""
     arrays = {}
-    for name in ARRAY_NAMES:
+    meta = json.loads((group_dir / "zarr.json").read_text())["attributes"]
+    for name in stored_arrays(meta):
         try:
             arrays[name] = np.asarray(zarr.open_array(str(group_dir / name), mode="r", zarr_format=3)[...])
         except Exception as err:  # any codec/IO failure means the stored chunk is damaged

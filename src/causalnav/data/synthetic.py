@@ -15,6 +15,7 @@ import numpy as np
 from causalnav.data.manifest import episode_seed
 from causalnav.data.schema import Episode
 from causalnav.data.store import DatasetWriter
+from causalnav.geometry import world_to_heading
 from causalnav.sim.contract import CONTROL_RATE_HZ
 
 SYNTHETIC_ENV_ID = "causalnav/Synthetic-v0"
@@ -26,7 +27,9 @@ def make_synthetic_episode(
     """A valid :class:`Episode` of ``length`` records with ``image_size`` square images.
 
     Position follows a seeded curve at ~2 m/s (world frame, metres); the yaw faces the direction
-    of motion plus a seeded wobble; the quaternion is yaw-only (w, 0, 0, sin(yaw/2)).
+    of motion plus a seeded wobble; the quaternion is yaw-only (w, 0, 0, sin(yaw/2)); the expert
+    label is the direction of the velocity in the heading frame (every record labelled, flown by
+    the expert).
     """
     rng = np.random.default_rng([seed, 7])
     t = np.arange(length) / CONTROL_RATE_HZ
@@ -53,6 +56,8 @@ def make_synthetic_episode(
     for i in range(length):
         c = int((i * 3) % max(1, image_size - side))
         images[i, c : c + side, c : c + side] = (220, 30, 30)
+    local = world_to_heading(velocity, yaw)
+    label = (local / np.linalg.norm(local, axis=1, keepdims=True)).astype(np.float32)
     qpos = np.concatenate([position, quaternion], axis=1)
     qvel = np.concatenate([velocity, np.zeros((length, 3))], axis=1)
     return Episode(
@@ -69,6 +74,9 @@ def make_synthetic_episode(
             "qpos": qpos,
             "qvel": qvel,
             "mocap_pos": target[:, None, :].copy(),
+            "label": label,
+            "flown_by": np.zeros(length, dtype=np.int8),
+            "labelled": np.ones(length, dtype=bool),
         },
         attrs={
             "env_id": SYNTHETIC_ENV_ID,

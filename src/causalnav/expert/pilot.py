@@ -9,8 +9,14 @@ followed, never re-planned, and the run is aborted when a lidar voxel lands on i
 
 It reads the env's sensors (position, heading, lidar, camera intrinsics) and the task's guidance
 (goal, what to face, route), never the world's ground truth. It gives up with
-:class:`~causalnav.tasks.rollout.PilotAbort` and one of ``"target-occupied"``, ``"unreachable"``
-or ``"path-occupied"`` (chase).
+:class:`~causalnav.tasks.rollout.PilotAbort` and one of ``"target-occupied"``, ``"unreachable"``,
+``"no-goal"`` or ``"path-occupied"`` (chase).
+
+Each step it also keeps what it *wants* to fly (:attr:`ExpertPilot.wanted`: the pure-pursuit
+velocity before the acceleration limit, None when it hovers or gives up): the expert label of
+the state (:mod:`causalnav.expert.shadow` runs it beside any other pilot as a labeller). Its
+acceleration limit works from the command executed at the previous step
+(:meth:`ExpertPilot.executed`; its own while it flies alone).
 """
 
 from __future__ import annotations
@@ -29,7 +35,8 @@ from causalnav.planning.planner import TARGET_OCCUPIED, PlannerConfig, Visibilit
 from causalnav.planning.pursuit import PurePursuit, PursuitConfig
 from causalnav.planning.voxel_map import MapConfig, VoxelMap
 from causalnav.tasks.commands import DEFAULT_YAW_RATE, check_yaw_rule, follow_velocity
-from causalnav.tasks.rollout import PATH_OCCUPIED, PilotAbort
+from causalnav.planning.planner import UNREACHABLE
+from causalnav.tasks.rollout import NO_GOAL, PATH_OCCUPIED, PilotAbort
 
 if TYPE_CHECKING:
     from causalnav.sim.contract import FlightEnv
@@ -155,6 +162,7 @@ class ExpertPilot:
         self.goal: NDArray[np.float64] | None = None
         self._path_goal: NDArray[np.float64] | None = None
         self.last_command = np.zeros(3)
+        self.wanted: NDArray[np.float64] | None = None
         self.stats = {"plans": 0, "plan_failures": 0, "expansions": 0, "hover_steps": 0}
         p = config.planner
         self._wide = dataclasses.replace(p, margin=2 * p.margin, max_expansions=3 * p.max_expansions)
@@ -172,7 +180,8 @@ class ExpertPilot:
     def _plan(self, pos: NDArray[np.float64], step: int) -> str | None:
         """Re-plan to the task's goal; return an abort reason or None."""
         goal = self.task.goal
-        assert goal is not None
+        if goal is None:  # the task offers no goal in this state (a shadowed learner's)
+            return NO_GOAL
         radius = self.task.goal_radius
         self.last_plan = step
         self.goal = np.array(goal, dtype=np.float64)
@@ -238,6 +247,7 @@ class ExpertPilot:
         A blocked path triggers a re-plan (at most every ``replan_every // 2`` steps); while no
         new path is found the drone hovers, facing the marker."""
         env, task = self.env, self.task
+        self.wanted = None
         pos = np.asarray(env.position, dtype=np.float64)
         if step > 0:
             self.vmap.insert(env.lidar_scan())
@@ -261,9 +271,18 @@ class ExpertPilot:
             self.stats["hover_steps"] += 1
             self.last_command = np.zeros(3)  # stop at once (safety), not rate-limited
             return np.array([0.0, 0.0, 0.0, self._yaw(pos, self.last_command)]), None
+        if self.pursuit.path is None:  # a shadowed learner's state it found no path from yet
+            return None, UNREACHABLE
         _, vel = self.pursuit.step(pos)
+        self.wanted = np.asarray(vel, dtype=np.float64).copy()
         vel = self._limit_accel(vel)
         return np.array([vel[0], vel[1], vel[2], self._yaw(pos, vel)], dtype=np.float64), None
+
+    def executed(self, action: np.ndarray) -> None:
+        """The command ``(4,)`` executed this step (another pilot's, or this one's plus noise):
+        the next step's acceleration limit works from it. Flying alone, the expert's own
+        command is the executed one and this changes nothing."""
+        self.last_command = np.asarray(action, dtype=np.float64)[:3].copy()
 
     def _yaw(self, pos: NDArray[np.float64], velocity: NDArray[np.float64]) -> float:
         """The heading command of the yaw rule: ``"target"`` faces the task's marker (keeps the

@@ -98,22 +98,30 @@ _CACHED: dict[tuple[Any, ...], gym.Env[dict[str, Any], Any]] = {}
 
 def cached_env(world: str, *, task: str | None = None, weather: str = "Clear-v0",
                intensity: float = 1.0, image_size: int = 128,
-               max_steps: int | None = None) -> gym.Env[dict[str, Any], Any]:
+               max_steps: int | None = None,
+               task_options: dict[str, Any] | None = None) -> gym.Env[dict[str, Any], Any]:
     """:func:`make_env` kept for this process: the same arguments give the same env object, so
     a worker flying many episodes builds the renderer once (building costs more than a reset).
 
     One env is kept: asking for another closes the previous one. ``task`` is a registered name
     here (the env's task object is reused across episodes: every task resets itself, and the
-    engine tests check that an episode does not depend on those flown before it).
+    engine tests check that an episode does not depend on those flown before it);
+    ``task_options`` change fields of its config (:func:`causalnav.tasks.protocol.make_task`).
     """
     if task is not None and not isinstance(task, str):
         from causalnav.errors import ConfigError
 
         raise ConfigError(f"cached_env takes a task name, not {task!r}; use make_env for task objects")
-    key = (env_id_for(world), task, str(weather), float(intensity), int(image_size), max_steps)
+    options = tuple(sorted((task_options or {}).items()))
+    key = (env_id_for(world), task, str(weather), float(intensity), int(image_size), max_steps, options)
     if key not in _CACHED:
         close_cached_env()
-        _CACHED[key] = make_env(key[0], task=task, weather=weather, intensity=intensity,
+        made: Any = task
+        if task is not None and options:
+            from causalnav.tasks.protocol import make_task
+
+            made = make_task(task, dict(options))
+        _CACHED[key] = make_env(key[0], task=made, weather=weather, intensity=intensity,
                                 image_size=image_size, max_steps=max_steps)
     return _CACHED[key]
 

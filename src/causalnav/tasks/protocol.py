@@ -62,12 +62,24 @@ def task_names() -> list[str]:
     return sorted(TASKS)
 
 
-def make_task(task: str | Task, **kwargs: Any) -> Task:
-    """Resolve a task name (or pass a Task object through) to a Task; unknown names list the known ones."""
+def make_task(task: str | Task, options: dict[str, Any] | None = None, **kwargs: Any) -> Task:
+    """Resolve a task name (or pass a Task object through) to a Task; unknown names list the
+    known ones. ``options`` change fields of the named task's default config (e.g.
+    ``{"min_bearing_deg": 20}``; an unknown field raises ``ConfigError`` naming the fields)."""
     if not isinstance(task, str):
         if not isinstance(task, Task):
             raise ConfigError(f"task={task!r} is neither a task name nor an object with name, reset() and step()")
         return task
     if task not in TASKS:
         raise unknown_name("task", task, TASKS)
-    return TASKS[task](**kwargs)
+    made = TASKS[task](**kwargs)
+    if options:
+        import dataclasses
+
+        config = getattr(made, "config", None)
+        fields = {f.name for f in dataclasses.fields(config)} if dataclasses.is_dataclass(config) else set()
+        unknown = sorted(set(options) - fields)
+        if unknown:
+            raise ConfigError(f"task {task!r} has no option(s) {unknown}; its options: {sorted(fields)}")
+        made.config = dataclasses.replace(config, **options)  # type: ignore[attr-defined]
+    return made

@@ -37,6 +37,8 @@ COLLISION = "collision"
 TIMEOUT = "timeout"
 #: the expert's fixed route (chase) got blocked by an obstacle it saw later
 PATH_OCCUPIED = "path-occupied"
+#: the task offered the expert no goal to plan to
+NO_GOAL = "no-goal"
 #: placement failures of the tasks: no valid scenario in this world and start
 NO_TARGET, NO_OCCLUDED_TARGET, NO_PATH, NO_BLAZES = "no-target", "no-occluded-target", "no-path", "no-blazes"
 #: placement failure of ``static-detour``: no target in view with an obstacle on the straight path
@@ -44,7 +46,7 @@ NO_DETOUR_TARGET = "no-detour-target"
 
 LOOP_REASONS = (SUCCESS, COLLISION, TIMEOUT)
 #: reasons a pilot gives up (:class:`PilotAbort`); the planner's are the expert's
-PILOT_ABORTS = (TARGET_OCCUPIED, UNREACHABLE, PATH_OCCUPIED)
+PILOT_ABORTS = (TARGET_OCCUPIED, UNREACHABLE, PATH_OCCUPIED, NO_GOAL)
 PLACEMENT_FAILURES = (NO_TARGET, NO_OCCLUDED_TARGET, NO_PATH, NO_BLAZES, NO_DETOUR_TARGET)
 #: Every reason an :class:`Outcome` can carry.
 REASONS: tuple[str, ...] = LOOP_REASONS + PILOT_ABORTS + PLACEMENT_FAILURES

@@ -3,6 +3,7 @@ Target")."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -46,6 +47,9 @@ class StaticConfig:
             horizontally (vertically: the map's inflation), so it rarely turns out occupied.
         near_fallback: when no candidate is found from ``distance[0]`` on (a wall close in
             front), candidates from this distance on are tried, m.
+        min_bearing_deg: the target lies at least this many degrees off the camera axis at the
+            start (``collect --start-yaw-offset``: the data then holds the turns toward it); at
+            most :func:`max_bearing_deg` (the target must stay inside the frustum margin).
         map: the lidar voxel cache used for placement (and by the expert).
     """
 
@@ -56,6 +60,7 @@ class StaticConfig:
     candidates: int = 600
     clearance: int = 2
     near_fallback: float = 3.0
+    min_bearing_deg: float = 0.0
     map: MapConfig = field(default_factory=MapConfig)
 
     def __post_init__(self) -> None:
@@ -64,6 +69,18 @@ class StaticConfig:
         check_positive(self, "success_radius", "candidates", "near_fallback")
         if isinstance(self.clearance, bool) or not isinstance(self.clearance, int) or self.clearance < 0:
             raise ConfigError(f"{type(self).__name__}.clearance={self.clearance!r} must be an integer >= 0")
+        largest = max_bearing_deg(self.frustum_margin)
+        if not (isinstance(self.min_bearing_deg, int | float) and 0 <= self.min_bearing_deg < largest):
+            raise ConfigError(
+                f"start yaw offset {self.min_bearing_deg!r} deg would put the target out of view: "
+                f"use 0 <= offset < {largest:.1f} deg (the camera's 90 deg field of view less the "
+                f"frustum margin {self.frustum_margin})")
+
+
+def max_bearing_deg(frustum_margin: float, hfov_deg: float = 90.0) -> float:
+    """The largest bearing off the camera axis (deg) at which a target still projects inside
+    the image less ``frustum_margin`` of its side on each edge (90 deg fov, margin 0.15: 35)."""
+    return math.degrees(math.atan((1.0 - 2.0 * frustum_margin) * math.tan(math.radians(hfov_deg) / 2)))
 
 
 def visible_free_targets(
@@ -79,6 +96,11 @@ def visible_free_targets(
         if cand.shape[0]:
             break
     cand = cand[in_frustum(env, cand, config.frustum_margin)]
+    if config.min_bearing_deg > 0:
+        pos = np.asarray(env.position, dtype=np.float64)
+        off = np.arctan2(cand[:, 1] - pos[1], cand[:, 0] - pos[0]) - float(env.yaw)
+        off = (off + math.pi) % (2 * math.pi) - math.pi
+        cand = cand[np.abs(off) >= math.radians(config.min_bearing_deg)]
     cam, _ = camera_view(env)
     # the line of sight starts a voxel out from the camera: a wall right beside the drone may
     # share the camera's voxel without hiding anything in front

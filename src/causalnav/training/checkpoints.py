@@ -25,6 +25,8 @@ def check_resume(meta: dict[str, Any], expected: dict[str, Any], ckpt: Path) -> 
     if "val_stride" in stored_key and stored_key["val_stride"] is None:
         # runs made before the default became overlapping windows validated at stride = window
         stored_key["val_stride"] = meta["train_config"].get("window")
+    if "label" in expected["resume_key"] and "label" not in meta["train_config"]:
+        stored_key["label"] = "displacement"  # runs made before expert labels existed
     checks = [
         ("model", meta.get("model"), expected["model"]),
         ("image size", meta.get("image_size"), expected["image_size"]),

@@ -84,6 +84,13 @@ class TrainConfig:
         deterministic: use deterministic algorithms (``True``), warn only (``"warn"``) or not.
         progress_bar: show a progress bar.
         log_every_n_steps: logging period of the step-level training loss, in steps.
+        label: the training labels: ``"displacement"`` (the paper's: the direction of the flown
+            motion) or ``"expert"`` (the expert's recorded label of each state; dataset format
+            2). See :mod:`causalnav.data.windows`.
+        extra_data: more dataset folders whose every episode trains beside ``data``'s training
+            split (DAgger's rounds); validation and test stay on ``data``'s held-out episodes.
+        init_from: a run folder (or checkpoint) whose best weights start the training (warm
+            start; the same model and image size); ``None``: fresh weights from ``seed``.
     """
 
     model: str = "ncp"
@@ -112,12 +119,21 @@ class TrainConfig:
     deterministic: bool | str = True
     progress_bar: bool = True
     log_every_n_steps: int = 10
+    label: str = "displacement"
+    extra_data: tuple[str, ...] = ()
+    init_from: str | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "data", str(self.data))
         object.__setattr__(self, "out", str(self.out))
         object.__setattr__(self, "betas", tuple(float(b) for b in self.betas))
         object.__setattr__(self, "model_overrides", dict(self.model_overrides))
+        object.__setattr__(self, "extra_data", tuple(str(p) for p in self.extra_data))
+        if self.init_from is not None:
+            object.__setattr__(self, "init_from", str(self.init_from))
+        from causalnav.data.windows import check_label_kind
+
+        check_label_kind(self.label)
         if not isinstance(self.model, str) or not self.model:
             raise ConfigError(f"model={self.model!r}; give a registered model name such as 'ncp'")
         if not self.data:
@@ -206,6 +222,7 @@ class TrainConfig:
         d = dataclasses.asdict(self)
         d["betas"] = list(self.betas)
         d["model_overrides"] = dict(self.model_overrides)
+        d["extra_data"] = list(self.extra_data)
         return d
 
     @classmethod
@@ -215,6 +232,8 @@ class TrainConfig:
         kwargs = dict(d)
         if "betas" in kwargs:
             kwargs["betas"] = tuple(kwargs["betas"])
+        if "extra_data" in kwargs:
+            kwargs["extra_data"] = tuple(kwargs["extra_data"])
         return cls(**kwargs)
 
     def resume_key(self) -> dict[str, Any]:
@@ -226,5 +245,5 @@ class TrainConfig:
         """
         free = {"epochs", "limit_train_batches", "limit_val_batches", "num_workers", "out",
                 "device", "devices", "strategy", "threads", "progress_bar", "log_every_n_steps",
-                "data", "in_memory"}
+                "data", "in_memory", "extra_data", "init_from"}
         return {k: v for k, v in self.to_dict().items() if k not in free}

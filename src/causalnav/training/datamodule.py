@@ -252,7 +252,7 @@ class WindowDataModule(pl.LightningDataModule):
 
         import torch
 
-        from causalnav.data.windows import WindowDataset
+        from causalnav.data.windows import ALL_EPISODES, ConcatWindows, WindowDataset
         from causalnav.models.inputs import frames_to_input
 
         config = self.config
@@ -262,11 +262,16 @@ class WindowDataModule(pl.LightningDataModule):
         windows = WindowDataset(self.dataset or self.info.path, split, window=config.window,
                                 stride=stride, val_fraction=config.val_fraction,
                                 test_fraction=config.test_fraction, in_memory=config.in_memory,
-                                transform=transform)
+                                transform=transform, label=config.label)
         if len(windows) == 0:
             raise DataError(f"the {split!r} split of {self.info.path} yields no "
                             f"{self.config.window}-step window; collect longer episodes")
-        return windows
+        if split != "train" or not config.extra_data:
+            return windows
+        extra = [WindowDataset(path, ALL_EPISODES, window=config.window, stride=stride,
+                               in_memory=config.in_memory, transform=transform, label=config.label)
+                 for path in config.extra_data]
+        return ConcatWindows([windows, *extra])
 
     def setup(self, stage: str | None = None) -> None:
         if self.train_set is None:

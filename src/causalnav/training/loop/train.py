@@ -28,6 +28,7 @@ from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger
 from lightning.pytorch.strategies import DDPStrategy, Strategy
 
 from causalnav import code_version
+from causalnav.errors import ConfigError
 from causalnav.models import build_model
 from causalnav.models.registry import get_model_spec
 from causalnav.training.baselines import fit_constant
@@ -87,6 +88,20 @@ def _trainer(config: TrainConfig, run_dir: Path, callbacks: Sequence[pl.Callback
     )
 
 
+def _warm_start(policy: Any, config: TrainConfig) -> None:
+    """Load the best weights of the run ``config.init_from`` into ``policy`` (the same model and
+    image size, else ``ConfigError``)."""
+    from causalnav.models import load_run
+
+    assert config.init_from is not None
+    run = load_run(config.init_from, model=config.model, image_size=int(policy.config.image_size))
+    if run.policy.config.to_dict() != policy.config.to_dict():
+        raise ConfigError(f"--init-from {config.init_from} holds a {config.model} with other "
+                          f"settings ({run.policy.config.to_dict()}); warm-start from a run of "
+                          "the same model settings")
+    policy.load_state_dict(run.policy.state_dict())
+
+
 def train(config: TrainConfig, *, callbacks: Sequence[pl.Callback] = ()) -> Path:
     """Train ``config.model`` on ``config.data``; return the run folder.
 
@@ -117,6 +132,8 @@ def train(config: TrainConfig, *, callbacks: Sequence[pl.Callback] = ()) -> Path
                             torch.is_deterministic_algorithms_warn_only_enabled())
     pl.seed_everything(config.seed, workers=True, verbose=False)
     policy = build_model(config.model, info.image_size, **config.model_overrides)
+    if config.init_from is not None and not resuming:
+        _warm_start(policy, config)
     datamodule = WindowDataModule(config, info, dataset)
     splits = datamodule.describe()
     meta: dict[str, Any] = {
@@ -126,6 +143,9 @@ def train(config: TrainConfig, *, callbacks: Sequence[pl.Callback] = ()) -> Path
         "parameters": policy.num_parameters(),
         "torch_version": str(torch.__version__), "lightning_version": str(pl.__version__),
         "splits": splits, "constant": fit_constant(datamodule.train_set),
+        "label": config.label,
+        "extra_datasets": [read_dataset_info(p).to_dict() for p in config.extra_data],
+        "init_from": config.init_from,
     }
     if resuming:
         check_resume(checkpoint_meta(last), {
