@@ -46,6 +46,7 @@ RULES: dict[str, tuple[tuple[str, ...] | str, tuple[str, ...]]] = {
                    LIGHTNING),
     "analysis": (("worlds", "weather", "planning", "sim", "tasks", "expert", "data", "models", "pilots"),
                  LIGHTNING),
+    "dagger": (("sim", "tasks", "expert", "data", "models", "pilots", "training", "evaluation"), LIGHTNING),
     "report": (ANY_ABOVE, ()),
     "reproduce": (ANY_ABOVE, ()),
     "cli": (ANY_ABOVE, ()),

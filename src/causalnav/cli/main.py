@@ -19,7 +19,7 @@ app = typer.Typer(
 )
 
 #: Modules of ``causalnav.cli`` in pipeline order; each defines ``register(app: typer.Typer)``.
-COMMAND_MODULES = ("sim", "collect", "data", "train", "table", "evaluate", "analysis", "reproduce")
+COMMAND_MODULES = ("sim", "collect", "data", "train", "table", "evaluate", "dagger", "analysis", "reproduce")
 
 for _name in COMMAND_MODULES:
     importlib.import_module(f"causalnav.cli.{_name}").register(app)
