@@ -1,0 +1,141 @@
+"""DAgger: rounds of learner flights under the expert's shadow, retraining, evaluation."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from causalnav.dagger import DaggerConfig, dagger, dagger_rows, dagger_seed, make_plan
+from causalnav.dagger.loop import FlightJob, fly_round, fly_round_slot, train_round
+from causalnav.data.reader import open_dataset
+from causalnav.data.record import expert_steps, record_expert_flight
+from causalnav.data.synthetic import write_synthetic_dataset
+from causalnav.errors import ConfigError
+from causalnav.expert import ExpertConfig
+from causalnav.sim import make_env
+from causalnav.training import TrainConfig, train
+
+ENV = "causalnav/Forest-v1"
+# the learner was trained on synthetic frames with the target yaw rule: flown in the forest
+# under the free protocol it warns so, which is beside the point here
+pytestmark = [pytest.mark.filterwarnings("ignore::causalnav.pilots.policy.TaskMismatchWarning"),
+              pytest.mark.filterwarnings("ignore::causalnav.pilots.policy.ProtocolMismatchWarning")]
+
+
+@pytest.fixture(scope="module")
+def learner(tmp_path_factory) -> Path:
+    """A barely trained 32 px CNN (on synthetic frames: what it flies like does not matter)."""
+    root = tmp_path_factory.mktemp("learner")
+    write_synthetic_dataset(root / "data", episodes=4, length=40, image_size=32)
+    return train(TrainConfig(model="cnn", data=str(root / "data"), epochs=1, window=16, stride=8,
+                             out=str(root / "runs"), progress_bar=False, limit_train_batches=2,
+                             val_fraction=0.25, test_fraction=0.25, label="expert"))
+
+
+def _config(run: Path, out: Path, **changes) -> DaggerConfig:
+    settings = dict(run=str(run), out=out, rounds=1, episodes=2, world="forest", epochs=1,
+                    eval_trials=1, time_limit_s=4.0, progress=False)
+    settings.update(changes)
+    return DaggerConfig(**settings)
+
+
+def _checksums(root: Path) -> dict[int, str]:
+    return {e.slot: e.checksum for e in open_dataset(root).entries}
+
+
+def test_a_round_with_the_expert_always_in_control_records_what_collect_records(learner, tmp_path):
+    expert = ExpertConfig(yaw="velocity")
+    env = make_env(ENV, task="static", image_size=32, max_steps=expert_steps(expert))
+    try:
+        for slot in range(6):
+            seed = dagger_seed(0, 1, slot, 0)
+            collected = record_expert_flight(env, ENV, seed, expert=expert, image_size=32)
+            if collected.episode is not None and collected.steps < 200:
+                break
+        else:
+            pytest.fail("no short successful expert flight in 6 slots")
+    finally:
+        env.close()
+    job = FlightJob(root=str(tmp_path), round=1, slot=slot, seed=0, run=str(learner), protocol="free",
+                    env_id=ENV, task="static", image_size=32, expert=expert.to_dict(), beta=1.0,
+                    hold_s=1.0, max_steps=200, max_attempts=1, split="train")
+    (tmp_path / "episodes").mkdir()
+    result = fly_round_slot(job)
+    assert result.entry is not None and result.counts["learner"] == 0
+    import zarr
+
+    group = zarr.open_group(str(tmp_path / "episodes" / result.entry.name), mode="r")
+    for name in ("image", "position", "command", "label", "labelled", "flown_by"):
+        np.testing.assert_array_equal(np.asarray(group[name][...]), collected.episode[name], err_msg=name)
+
+
+@pytest.mark.slow
+def test_one_worker_two_workers_and_ray_fly_the_same_records(learner, tmp_path):
+    sums = []
+    for name, changes in (("one", {}), ("two", {"workers": 2}), ("ray", {"ray_address": "local"})):
+        plan = make_plan(_config(learner, tmp_path / name, episodes=3, **changes))
+        fly_round(plan, 1, str(learner))
+        sums.append(_checksums(plan.round_dir(1) / "data"))
+    assert sums[0] == sums[1] == sums[2] and len(sums[0]) == 3
+
+
+def _weights(run: Path) -> dict[str, torch.Tensor]:
+    return torch.load(run / "best.ckpt", map_location="cpu", weights_only=False)["state_dict"]
+
+
+@pytest.mark.slow
+def test_an_interrupted_dagger_run_resumes_to_the_same_datasets_and_weights(learner, tmp_path, monkeypatch):
+    whole = dagger(_config(learner, tmp_path / "whole"))
+
+    import causalnav.dagger.loop as loop
+
+    calls = []
+
+    def interrupted(*args, **kwargs):
+        calls.append(1)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(loop, "train_round", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        dagger(_config(learner, tmp_path / "resumed"))
+    assert calls and (tmp_path / "resumed" / "round-1" / "data" / "manifest.json").is_file()
+    monkeypatch.setattr(loop, "train_round", train_round)
+    resumed = dagger(_config(learner, tmp_path / "resumed"))
+
+    assert _checksums(whole / "round-1" / "data") == _checksums(resumed / "round-1" / "data")
+    run = "round-1/runs/static-synthetic/cnn/seed0"
+    a, b = _weights(whole / run), _weights(resumed / run)
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+    rows = dagger_rows(resumed)
+    assert {r.name for r in rows} == {"behaviour cloning", "DAgger round 1", "expert", "straight", "forward"}
+    assert all(r.n == 1 for r in rows)
+    assert (resumed / "dagger.png").is_file() and "DAgger round 1" in (resumed / "dagger.md").read_text()
+    summary = json.loads((resumed / "round-1" / "summary.json").read_text())
+    assert summary["episodes"] == 2 and summary["labelled"] <= summary["records"]
+    # the retrained run learned from the expert data and the round, with the expert's labels
+    config = json.loads((resumed / run / "config.json").read_text())["train"]
+    assert config["label"] == "expert" and len(config["extra_data"]) == 1
+
+
+def test_bad_dagger_settings_say_what_to_do(learner, tmp_path):
+    with pytest.raises(ConfigError, match="--rounds=0"):
+        _config(learner, tmp_path, rounds=0)
+    with pytest.raises(ConfigError, match="--episodes=-1"):
+        _config(learner, tmp_path, episodes=-1)
+    with pytest.raises(ConfigError, match="takes 32 px images.*--image-size 64"):
+        make_plan(_config(learner, tmp_path, image_size=64))
+    with pytest.raises(ConfigError, match="trained on the 'static' task.*'chase'"):
+        make_plan(_config(learner, tmp_path, task="chase"))
+
+
+def test_an_output_folder_of_another_dagger_run_is_refused(learner, tmp_path):
+    from causalnav.dagger.loop import _open_settings
+
+    _open_settings(make_plan(_config(learner, tmp_path / "out")))
+    _open_settings(make_plan(_config(learner, tmp_path / "out", rounds=3)))  # more rounds: the same run
+    with pytest.raises(ConfigError, match="holds another DAgger run .*beta.*choose a new --out"):
+        _open_settings(make_plan(_config(learner, tmp_path / "out", beta=0.9)))

@@ -1,0 +1,84 @@
+"""Dataset format 2: the expert-label arrays, read beside format-1 datasets; the collection
+options that put turning and recovery states into the data."""
+
+from __future__ import annotations
+
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from causalnav.data.collect import CollectConfig, collect
+from causalnav.data.reader import open_dataset
+from causalnav.data.schema import LABEL_ARRAYS, Episode
+from causalnav.data.synthetic import make_synthetic_episode, write_synthetic_dataset
+from causalnav.data.windows import WindowDataset
+from causalnav.errors import ConfigError, DataError
+
+FORMAT1 = Path(__file__).resolve().parents[1] / "sim" / "fixtures" / "v0-static-forest-32"
+
+
+def test_a_format_1_dataset_still_reads_with_displacement_labels(tmp_path):
+    ds = open_dataset(FORMAT1, verify="full")
+    slot = ds.entries[0].slot
+    assert not ds.has_expert_labels(slot)
+    assert ds.read_episode(slot).length == ds.entries[0].length  # checksums unchanged
+    windows = WindowDataset(FORMAT1, "train", window=8, stride=8, split_seed=0, val_fraction=0.3,
+                            test_fraction=0.0)
+    assert len(windows) > 0
+    with pytest.raises(DataError, match="holds no expert labels .* --label displacement"):
+        WindowDataset(FORMAT1, "train", window=8, stride=8, label="expert", split_seed=0,
+                      val_fraction=0.3, test_fraction=0.0)
+
+
+def test_expert_windows_carry_the_recorded_labels_and_leave_unlabelled_ones_out_of_the_loss(tmp_path):
+    write_synthetic_dataset(tmp_path / "ds", episodes=3, length=40)
+    windows = WindowDataset(tmp_path / "ds", "all", window=8, stride=8, label="expert")
+    slot = windows.episodes[0]
+    recorded = open_dataset(tmp_path / "ds").read(slot, "label")
+    np.testing.assert_array_equal(windows.labels(slot), recorded)
+    _, labels = windows[0]
+    np.testing.assert_array_equal(labels.numpy(), recorded[:8])
+
+
+def test_the_label_arrays_come_all_together_or_not_at_all():
+    episode = make_synthetic_episode(20, 16)
+    episode.validate()
+    arrays = dict(episode.arrays)
+    del arrays["labelled"]
+    with pytest.raises(DataError, match="all three or none"):
+        Episode(arrays, episode.attrs).validate()
+    base = {k: v for k, v in episode.arrays.items() if k not in LABEL_ARRAYS}
+    assert not Episode(base, episode.attrs).validate().has_expert_labels
+
+
+def test_start_yaw_offset_puts_the_target_off_the_camera_axis(tmp_path):
+    collect(CollectConfig(task="static", episodes=2, seed=4, image_size=32, out=tmp_path / "ds",
+                          progress=False, start_yaw_offset=25.0, expert={"yaw": "velocity"}))
+    ds = open_dataset(tmp_path / "ds")
+    assert ds.config["task_options"] == {"min_bearing_deg": 25.0}
+    for entry in ds.entries:
+        pos, target = ds.read(entry.slot, "position", 0, 1)[0], ds.read(entry.slot, "target", 0, 1)[0]
+        q = ds.read(entry.slot, "quaternion", 0, 1)[0]
+        yaw = math.atan2(2 * (q[0] * q[3] + q[1] * q[2]), 1 - 2 * (q[2] ** 2 + q[3] ** 2))
+        off = math.atan2(target[1] - pos[1], target[0] - pos[0]) - yaw
+        off = (off + math.pi) % (2 * math.pi) - math.pi
+        assert 25.0 <= abs(math.degrees(off)) < 35.0
+
+
+def test_collection_options_out_of_range_say_what_is_allowed(tmp_path):
+    with pytest.raises(ConfigError, match="noise level >= 0"):
+        CollectConfig(out=tmp_path / "a", noise=-0.5)
+    with pytest.raises(ConfigError, match=r"out of view: use 0 <= offset < 35\.0 deg"):
+        CollectConfig(out=tmp_path / "b", start_yaw_offset=40.0)
+
+
+def test_a_dataset_collected_before_the_new_options_resumes(tmp_path):
+    """The options are stored only when set: a dataset without them keeps its identity."""
+    config = CollectConfig(task="static", episodes=1, seed=0, image_size=32, out=tmp_path / "ds")
+    assert "noise" not in config.dataset_config() and "task_options" not in config.dataset_config()
+    noisy = CollectConfig(task="static", episodes=1, seed=0, image_size=32, out=tmp_path / "ds", noise=0.3)
+    assert noisy.dataset_config()["noise"] == {"sigma": 0.3, "hold_s": 0.5}
+    shutil.rmtree(tmp_path / "ds", ignore_errors=True)
