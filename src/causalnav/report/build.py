@@ -84,7 +84,7 @@ def build_report(results: Path, seconds: dict[str, float] | None = None,
     report.add("**Versions**\n\n" + table(["package", "version"], [[k, v] for k, v in _versions().items()]))
     report.add("**Machine**\n\n" + table(["", ""], [[k, v] for k, v in _machine().items()]))
     stage_rows = [[k, f"{seconds.get(k, 0.0):.0f} s", f"{total_seconds.get(k, 0.0):.0f} s"]
-                  for k in ("collect", "train", "validation", "evaluate", "analysis", "report")
+                  for k in ("collect", "train", "validation", "evaluate", "dagger", "analysis", "report")
                   if k in seconds or k in total_seconds]
     stage_rows.append(["all", f"{sum(seconds.values()):.0f} s", f"{sum(total_seconds.values()):.0f} s"])
     report.add("**Time per stage** (this run; all runs into this folder, when it was resumed)\n\n"
@@ -92,6 +92,7 @@ def build_report(results: Path, seconds: dict[str, float] | None = None,
     sections.worlds(report, results)
     sections.validation(report, results)
     sections.closed_loop(report, results)
+    sections.recover(report, results)
     sections.analysis(report, results)
     out = results / REPORT_DIR
     (out / "report.md").write_text(report.markdown())

@@ -20,6 +20,7 @@ SUPPORTS, CONTRADICTS, CANNOT_TELL, NO_DATA = ("supports", "contradicts",
                                                "cannot tell apart at this sample size", "no data")
 VERDICTS = (SUPPORTS, CONTRADICTS, CANNOT_TELL, NO_DATA)
 ADVERSE = ("fog", "rain", "snow", "dusk", "noise", "blur")
+USE_CLAIM = "The trained networks use their images (they beat the `forward` pilot, which ignores them)"
 
 
 @dataclass(frozen=True)
@@ -117,7 +118,7 @@ def closed_loop_findings(table: Any, model: str = "ncp") -> list[Finding]:
     from causalnav.evaluation.table import TITLES
 
     beat, use, robust = Finding(f"{TITLES.get(model, model)}s beat the other models in closed loop", NO_DATA), \
-        Finding("The trained networks use their images (they beat the `forward` pilot, which ignores them)", NO_DATA), \
+        Finding(USE_CLAIM, NO_DATA), \
         Finding(f"{TITLES.get(model, model)}s stay ahead of the other models under fog and rain", NO_DATA)
     verdicts: dict[str, list[str]] = {"beat": [], "use": [], "robust": []}
     for protocol, world in table.groups():
@@ -149,6 +150,28 @@ def closed_loop_findings(table: Any, model: str = "ncp") -> list[Finding]:
     if not robust.evidence:
         robust.evidence.append("no fog or rain cell with two or more models was flown")
     return [beat, use, robust]
+
+
+def recovery_findings(use: Finding, folders: Sequence[tuple[str, Sequence[Any]]]) -> None:
+    """Judge "the trained networks use their images" also on DAgger's rounds: in each DAgger
+    folder (``(name, rows)`` of :func:`causalnav.dagger.dagger_rows`) and cell, the last round
+    against ``forward`` flown on the same evaluation seeds. Adds evidence and recombines the
+    verdict of ``use`` in place."""
+    verdicts = [] if use.verdict == NO_DATA else [use.verdict]
+    for name, rows in folders:
+        for cell in sorted({r.cell for r in rows}):
+            rounds = [r for r in rows if r.cell == cell and r.round is not None]
+            forward = [r for r in rows if r.cell == cell and r.name == "forward"]
+            if not rounds or not forward:
+                continue
+            last = max(rounds, key=lambda r: r.round)
+            est = Estimate(f"{name} {last.name}", last.rate, *last.interval, last.n)
+            fwd = Estimate("forward", forward[0].rate, *forward[0].interval, forward[0].n)
+            v = rate_verdict(est, fwd)
+            verdicts.append(v)
+            use.evidence.append(f"learning to recover, {cell}: {est.text()} vs {fwd.text()}, "
+                                f"{difference_text(est, fwd)}: {v}")
+    use.verdict = combine(verdicts)
 
 
 def attention_findings(rows: Sequence[dict[str, Any]], model: str = "ncp") -> Finding:

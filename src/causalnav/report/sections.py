@@ -10,9 +10,12 @@ from typing import Any
 
 from causalnav.report.document import Report, demote
 from causalnav.report.findings import (
+    NO_DATA,
+    USE_CLAIM,
     Finding,
     attention_findings,
     closed_loop_findings,
+    recovery_findings,
     validation_findings,
 )
 
@@ -121,6 +124,40 @@ def closed_loop(report: Report, results: Path) -> None:
         report.add("**Flights** (annotated videos: target and future path drawn)\n\n" + "\n".join(links))
 
 
+def _dagger_folders(results: Path) -> list[tuple[str, list[Any]]]:
+    """(name, rows) of every DAgger folder under ``results/dagger`` that holds an evaluation."""
+    from causalnav.dagger import dagger_rows
+    from causalnav.errors import DataError
+
+    found = []
+    for settings in sorted((results / "dagger").rglob("dagger.json")):
+        try:
+            rows = dagger_rows(settings.parent)
+        except DataError:
+            continue
+        found.append((str(settings.parent.relative_to(results / "dagger")), rows))
+    return found
+
+
+def recover(report: Report, results: Path) -> None:
+    """Learning to recover: success per DAgger round per model with intervals, beside the
+    baselines flown on the same evaluation seeds."""
+    from causalnav.dagger.table import figure, markdown
+
+    folders = _dagger_folders(results)
+    if not folders:
+        return
+    report.add("## Learning to recover (DAgger)\n\nEach round the learner flies with the expert "
+               "shadowing it (the expert labels every state and flies a share beta of the 1 s "
+               "periods); the learner is retrained on the expert data plus every round so far with "
+               "the expert's labels, then flown on the same held-out evaluation seeds as the "
+               "baselines. Round 0 is the behaviour-cloned run it started from.")
+    for name, rows in folders:
+        report.add(f"### {name}\n\n" + markdown(rows))
+        path = figure(rows, report.figures / f"dagger-{name.replace('/', '-')}.png")
+        report.figure(path, f"{name}: success per round with 95% Wilson intervals; dashed: the baselines")
+
+
 def analysis(report: Report, results: Path) -> None:
     """Saliency figures and videos, attention tables and histograms, causal heat maps."""
     root = results / "analysis"
@@ -191,6 +228,13 @@ def findings(results: Path) -> list[Finding]:
     table = _closed_loop_table(results)
     if table is not None:
         out += closed_loop_findings(table)
+    dagger = _dagger_folders(results)
+    if dagger:
+        use = next((f for f in out if f.claim == USE_CLAIM), None)
+        if use is None:
+            use = Finding(USE_CLAIM, NO_DATA)
+            out.append(use)
+        recovery_findings(use, dagger)
     attention = _attention_rows(results)
     if attention:
         out.append(attention_findings(attention))

@@ -7,6 +7,7 @@ Stages (:data:`STAGES`), each reading what the one before wrote under ``OUT``::
     OUT/runs/yaw-<rule>/<task>-<world>/<model>/seed<k>/  train
     OUT/tables/validation-yaw-<rule>.md|csv    validation table (with the best constant)
     OUT/evals/...                              closed loop, both protocols, baselines
+    OUT/dagger/<task>-<world>/<model>/seed<k>/ DAgger rounds of the free-protocol runs (if any)
     OUT/analysis/...                           saliency, attention, causal coefficients
     OUT/report/report.html, report.md          the report
     OUT/timings.json                           seconds per stage (this run and all runs)
@@ -19,6 +20,7 @@ shows the stage, how far it is and an ETA.
 from __future__ import annotations
 
 import json
+import sys
 import time
 import warnings
 from collections.abc import Callable, Iterator
@@ -29,9 +31,14 @@ from typing import Any
 
 from causalnav.errors import ConfigError
 from causalnav.files import write_atomic
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
 from causalnav.reproduce.preset import PROTOCOL_OF_YAW, Preset
 
-STAGES = ("collect", "train", "validation", "evaluate", "analysis", "report")
+STAGES = ("collect", "train", "validation", "evaluate", "dagger", "analysis", "report")
 PRESET_FILE, TIMINGS_FILE = "preset.toml", "timings.json"
 #: Cells of these tasks are flown by runs trained on the task after the arrow.
 TRAINED_ON = {"occlusion": "static", "static-detour": "static"}
@@ -169,10 +176,17 @@ class LiveView:
 
 def check_out(out: Path, preset: Preset) -> None:
     """Refuse an ``out`` holding another preset's results; record the preset in a new one."""
+    from causalnav.reproduce.preset import preset_from_dict
+
     stored = out / PRESET_FILE
     text = preset.to_toml()
     if stored.is_file():
-        if stored.read_text() != text:
+        # compared as presets, so that keys added since (at their defaults) still match
+        try:
+            same = preset_from_dict(tomllib.loads(stored.read_text()), str(stored)) == preset
+        except (ConfigError, tomllib.TOMLDecodeError):
+            same = False
+        if not same:
             raise ConfigError(
                 f"{out} holds the results of another preset (its {PRESET_FILE} differs from preset "
                 f"{preset.name!r}); continue them with `causalnav reproduce --preset {stored} --out {out}`, "
@@ -225,7 +239,8 @@ def stage_collect(plan: Plan, view: LiveView, ray_address: str | None) -> None:
         advance(done)
         collect(CollectConfig(task=ds.task, world=ds.world, episodes=d.episodes, seed=plan.preset.seed,
                               image_size=d.image_size, weather=d.weather, out=ds.path, workers=d.workers,
-                              expert={"yaw": ds.yaw}, ray_address=ray_address, progress=False),
+                              expert={"yaw": ds.yaw}, ray_address=ray_address, progress=False,
+                              noise=d.noise, noise_hold=d.noise_hold, start_yaw_offset=d.start_yaw_offset),
                 on_result=lambda _r: advance(1))
     view.done("collect")
 
@@ -252,7 +267,7 @@ def stage_train(plan: Plan, view: LiveView, devices: int, strategy: str | None) 
             kwargs["strategy"] = strategy
         config = TrainConfig(model=run.model, data=str(run.dataset.path), seed=run.seed, epochs=t.epochs,
                              window=t.window, stride=t.stride, batch_size=t.batch_size,
-                             out=str(run.root), progress_bar=False, **kwargs)
+                             out=str(run.root), progress_bar=False, label=t.label, **kwargs)
         done_epochs = 0
         if summary.is_file():
             done_epochs = (json.loads(summary.read_text()).get("last_epoch") or -1) + 1
@@ -295,6 +310,48 @@ def stage_evaluate(plan: Plan, view: LiveView, ray_address: str | None) -> None:
     view.done("evaluate")
 
 
+def dagger_configs(plan: Plan, ray_address: str | None = None) -> list[Any]:
+    """One DaggerConfig per run trained on ``velocity`` data (``[dagger] rounds > 0``)."""
+    from causalnav.dagger import DaggerConfig
+    from causalnav.evaluation.cells import resolve_cells
+
+    g, e = plan.preset.dagger, plan.preset.evaluate
+    if g.rounds == 0:
+        return []
+    configs = []
+    for run in plan.runs:
+        if run.dataset.protocol != "free":
+            continue
+        cells = tuple(c.name for c in resolve_cells(e.cells)
+                      if TRAINED_ON.get(c.task, c.task) == run.dataset.task)
+        if not cells:
+            continue
+        out = plan.out / "dagger" / f"{run.dataset.task}-{run.dataset.world}" / run.model / f"seed{run.seed}"
+        configs.append(DaggerConfig(
+            run=str(run.path), out=out, rounds=g.rounds, episodes=g.episodes, protocol="free",
+            world=run.dataset.world, data=str(run.dataset.path), workers=e.workers, ray_address=ray_address,
+            seed=plan.preset.seed, beta=g.beta, beta_decay=g.beta_decay, hold_s=g.hold, epochs=g.epochs,
+            eval_trials=e.trials, eval_seed=plan.preset.seed, eval_cells=cells, progress=False))
+    return configs
+
+
+def stage_dagger(plan: Plan, view: LiveView, ray_address: str | None) -> None:
+    from causalnav.dagger import dagger
+
+    configs = dagger_configs(plan, ray_address)
+    if not configs:
+        return
+    advance = view.stage("dagger", len(configs) * plan.preset.dagger.rounds, "rounds")
+    for config in configs:
+        done = sum((config.out / f"round-{k}" / "summary.json").is_file() for k in range(1, config.rounds + 1))
+        advance(done)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the protocol/task matches by construction here
+            dagger(config)
+        advance(config.rounds - done)
+    view.done("dagger")
+
+
 def reproduce(preset: Preset, out: Path, *, ray_address: str | None = None, devices: int = 1,
               strategy: str | None = None, progress: bool = True) -> Result:
     """Run (or continue) every stage of ``preset`` into ``out``; return the report's path and the
@@ -326,6 +383,8 @@ def reproduce(preset: Preset, out: Path, *, ray_address: str | None = None, devi
                 stage_validation(plan, view)
             with _timed("evaluate", seconds):
                 stage_evaluate(plan, view, ray_address)
+            with _timed("dagger", seconds):  # 0 s when the preset has no [dagger] rounds
+                stage_dagger(plan, view, ray_address)
             with _timed("analysis", seconds):
                 stage_analysis(plan, view)
             with _timed("report", seconds):

@@ -54,8 +54,12 @@ class DataStage:
     weather: str = "clear"
     yaw: tuple[str, ...] = ("target", "velocity")
     workers: int = 2
+    noise: float = 0.0
+    noise_hold: float = 0.5
+    start_yaw_offset: float = 0.0
 
     def __post_init__(self) -> None:
+        from causalnav.expert.shadow import NoiseConfig
         from causalnav.models.conv_head import conv_output_shape
         from causalnav.sim.registry import ENV_WORLDS
         from causalnav.tasks.protocol import task_names
@@ -77,6 +81,11 @@ class DataStage:
         _positive("data", "workers", self.workers)
         conv_output_shape(_positive("data", "image_size", self.image_size))
         resolve_weather_name(self.weather)
+        NoiseConfig(sigma=self.noise, hold_s=self.noise_hold)
+        if self.start_yaw_offset:
+            from causalnav.tasks.static import StaticConfig
+
+            StaticConfig(min_bearing_deg=self.start_yaw_offset)
 
 
 @dataclass(frozen=True)
@@ -89,10 +98,13 @@ class TrainStage:
     window: int = 32
     stride: int = 8
     batch_size: int = 8
+    label: str = "displacement"
 
     def __post_init__(self) -> None:
+        from causalnav.data.windows import check_label_kind
         from causalnav.models import MODEL_NAMES
 
+        check_label_kind(self.label)
         object.__setattr__(self, "models", _strings("train", "models", self.models))
         for model in self.models:
             if model not in MODEL_NAMES:
@@ -154,7 +166,31 @@ class AnalysisStage:
         _positive("analysis", "attention_frames", self.attention_frames)
 
 
-STAGE_TYPES = {"data": DataStage, "train": TrainStage, "evaluate": EvaluateStage, "analysis": AnalysisStage}
+@dataclass(frozen=True)
+class DaggerStage:
+    """DAgger rounds from every run trained on ``velocity`` data (flown under ``free``), on the
+    evaluation cells of its task, with ``[evaluate]``'s trials and seed; ``rounds = 0``: none."""
+
+    rounds: int = 0
+    episodes: int = 10
+    epochs: int = 2
+    beta: float = 0.5
+    beta_decay: float = 0.5
+    hold: float = 1.0
+
+    def __post_init__(self) -> None:
+        _positive("dagger", "rounds", self.rounds, zero=True)
+        for name in ("episodes", "epochs"):
+            _positive("dagger", name, getattr(self, name))
+        for name in ("beta", "beta_decay"):
+            if not (isinstance(getattr(self, name), int | float) and 0 <= getattr(self, name) <= 1):
+                raise ConfigError(f"[dagger] {name} = {getattr(self, name)!r} must be in [0, 1]")
+        if not (isinstance(self.hold, int | float) and self.hold > 0):
+            raise ConfigError(f"[dagger] hold = {self.hold!r} must be a positive number of seconds")
+
+
+STAGE_TYPES = {"data": DataStage, "train": TrainStage, "evaluate": EvaluateStage, "dagger": DaggerStage,
+               "analysis": AnalysisStage}
 
 
 @dataclass(frozen=True)
@@ -168,6 +204,7 @@ class Preset:
     data: DataStage = field(default_factory=DataStage)
     train: TrainStage = field(default_factory=TrainStage)
     evaluate: EvaluateStage = field(default_factory=EvaluateStage)
+    dagger: DaggerStage = field(default_factory=DaggerStage)
     analysis: AnalysisStage = field(default_factory=AnalysisStage)
 
     def __post_init__(self) -> None:
