@@ -120,6 +120,21 @@ def test_an_interrupted_dagger_run_resumes_to_the_same_datasets_and_weights(lear
     config = json.loads((resumed / run / "config.json").read_text())["train"]
     assert config["label"] == "expert" and len(config["extra_data"]) == 1
 
+    # the report reads it back: a section per DAgger folder, and the images finding judged on it
+    import shutil
+
+    from causalnav.report.build import build_report
+    from causalnav.report.findings import USE_CLAIM
+    from causalnav.report.sections import findings
+
+    results = tmp_path / "results"
+    shutil.copytree(resumed, results / "dagger" / "static-forest" / "cnn")
+    use = next(f for f in findings(results) if f.claim == USE_CLAIM)
+    assert any(e.startswith("learning to recover, static-clear: static-forest/cnn DAgger round 1")
+               for e in use.evidence)
+    text = (build_report(results).parent / "report.md").read_text()
+    assert "## Learning to recover (DAgger)" in text and "### static-forest/cnn" in text
+
 
 def test_bad_dagger_settings_say_what_to_do(learner, tmp_path):
     with pytest.raises(ConfigError, match="--rounds=0"):

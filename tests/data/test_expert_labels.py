@@ -82,3 +82,13 @@ def test_a_dataset_collected_before_the_new_options_resumes(tmp_path):
     noisy = CollectConfig(task="static", episodes=1, seed=0, image_size=32, out=tmp_path / "ds", noise=0.3)
     assert noisy.dataset_config()["noise"] == {"sigma": 0.3, "hold_s": 0.5}
     shutil.rmtree(tmp_path / "ds", ignore_errors=True)
+
+
+def test_data_info_counts_the_expert_labels_and_says_when_there_are_none(tmp_path):
+    from causalnav.data.info import dataset_summary
+
+    write_synthetic_dataset(tmp_path / "ds", episodes=2, length=30)
+    expert = dataset_summary(tmp_path / "ds")["expert_labels"]
+    assert expert["episodes"] == 2 and expert["labelled"] == 60
+    assert expert["flown_by"] == {"expert": 60, "learner": 0, "noise": 0}
+    assert dataset_summary(FORMAT1)["expert_labels"] is None

@@ -69,3 +69,34 @@ def test_plan_pairs_runs_with_the_cells_of_their_task(tmp_path: Path) -> None:
         assert runs and all(f"yaw-{yaw}" in p for p in runs)
         assert {"expert", "straight", "forward"} <= set(c.pilots)
     assert any(c.intervention == "move-target" for c in configs)
+
+
+def test_a_folder_written_before_the_new_keys_continues(tmp_path: Path) -> None:
+    """A preset.toml without the keys added since (noise, label, [dagger]) is the same preset."""
+    smoke = load_preset("smoke")
+    (tmp_path / "r").mkdir()
+    old = "\n".join(line for line in smoke.to_toml().splitlines()
+                    if not line.startswith(("noise", "start_yaw_offset", "label", "rounds", "episodes = 10",
+                                            "beta", "hold", "[dagger]")) and "epochs = 2" not in line)
+    (tmp_path / "r" / "preset.toml").write_text(old + "\n")
+    assert "[dagger]" not in old and "label" not in old
+    check_out(tmp_path / "r", smoke)
+
+
+def test_the_dagger_stage_flies_every_free_protocol_run_on_the_cells_of_its_task(tmp_path: Path) -> None:
+    from dataclasses import replace
+
+    from causalnav.reproduce.pipeline import dagger_configs
+    from causalnav.reproduce.preset import DaggerStage
+
+    smoke = load_preset("smoke")
+    assert dagger_configs(Plan.of(smoke, tmp_path)) == []  # rounds = 0: no DAgger
+    preset = replace(smoke, dagger=DaggerStage(rounds=2, episodes=3))
+    configs = dagger_configs(Plan.of(preset, tmp_path))
+    assert len(configs) == len(preset.train.models) * len(preset.train.seeds)
+    for c in configs:
+        assert c.protocol == "free" and "yaw-velocity" in c.run and c.rounds == 2 and c.episodes == 3
+        assert c.eval_trials == preset.evaluate.trials and c.eval_seed == preset.seed
+        assert all(cell.startswith("static") for cell in c.eval_cells)
+    with pytest.raises(ConfigError, match=r"\[dagger\] beta = 2"):
+        DaggerStage(beta=2)

@@ -91,7 +91,7 @@ def dagger_rows(out: str | Path) -> list[Row]:
 
 def markdown(rows: list[Row]) -> str:
     cells = sorted({r.cell for r in rows})
-    lines = ["| pilot | beta | labelled learner-state records (cum.) | " + " | ".join(cells) + " |",
+    lines = ["| pilot | beta | labelled records of the rounds (cum.) | " + " | ".join(cells) + " |",
              "|---" * (3 + len(cells)) + "|"]
     names = list(dict.fromkeys(r.name for r in rows))
     for name in names:

@@ -12,7 +12,7 @@ import numpy as np
 from causalnav.data.labels import direction_labels
 from causalnav.data.manifest import SPLITS
 from causalnav.data.reader import Verify, open_dataset
-from causalnav.data.schema import IMAGE, POSITION, QUATERNION
+from causalnav.data.schema import FLOWN_BY, FLOWN_BY_NAMES, IMAGE, LABEL, LABELLED, POSITION, QUATERNION
 from causalnav.data.store import EPISODES_GROUP
 
 
@@ -34,7 +34,9 @@ def dataset_summary(path: str | os.PathLike[str], verify: Verify = "quick",
     ``splits`` ({split: {episodes, records}}), ``length`` ({min, mean, max} records),
     ``duration_s`` (total, at the control rate), ``bytes_on_disk``, ``bytes_per_record`` (episode
     groups / records), ``image_bytes_per_record``, and with ``labels``: ``label_mean`` (3,) and
-    ``label_abs_mean`` (3,) over all labels (heading frame: x forward, y left, z up).
+    ``label_abs_mean`` (3,) over all displacement labels (heading frame: x forward, y left, z
+    up); and ``expert_labels``: None for a dataset without them (format 1), else ``{episodes,
+    labelled, flown_by: {expert, learner, noise}, label_mean, label_abs_mean}`` over the records.
     """
     ds = open_dataset(path, verify=verify)
     entries = ds.entries
@@ -78,7 +80,27 @@ def dataset_summary(path: str | os.PathLike[str], verify: Verify = "quick",
         stacked = np.concatenate(all_labels) if all_labels else np.zeros((0, 3), np.float32)
         summary["label_mean"] = stacked.mean(axis=0).tolist() if len(stacked) else None
         summary["label_abs_mean"] = np.abs(stacked).mean(axis=0).tolist() if len(stacked) else None
+        summary["expert_labels"] = _expert_labels(ds, entries)
     return summary
+
+
+def _expert_labels(ds: Any, entries: list[Any]) -> dict[str, Any] | None:
+    with_labels = [e for e in entries if ds.has_expert_labels(e.slot)]
+    if not with_labels:
+        return None
+    flown: Counter[str] = Counter()
+    labelled, vectors = 0, []
+    for e in with_labels:
+        who = ds.read(e.slot, FLOWN_BY)
+        flown.update(FLOWN_BY_NAMES[int(c)] for c in who)
+        ok = ds.read(e.slot, LABELLED)
+        labelled += int(ok.sum())
+        vectors.append(ds.read(e.slot, LABEL)[ok])
+    stacked = np.concatenate(vectors) if vectors else np.zeros((0, 3), np.float32)
+    return {"episodes": len(with_labels), "labelled": labelled,
+            "flown_by": {name: flown.get(name, 0) for name in FLOWN_BY_NAMES.values()},
+            "label_mean": stacked.mean(axis=0).tolist() if len(stacked) else None,
+            "label_abs_mean": np.abs(stacked).mean(axis=0).tolist() if len(stacked) else None}
 
 
 def print_summary(summary: dict[str, Any]) -> None:
@@ -121,7 +143,17 @@ def print_summary(summary: dict[str, Any]) -> None:
             lab.add_column(col)
         lab.add_row("mean", *(f"{v:+.3f}" for v in summary["label_mean"]))
         lab.add_row("mean |label|", *(f"{v:.3f}" for v in summary["label_abs_mean"]))
+        expert = summary.get("expert_labels")
+        if expert and expert["label_mean"] is not None:
+            lab.add_row("expert mean", *(f"{v:+.3f}" for v in expert["label_mean"]))
+            lab.add_row("expert mean |label|", *(f"{v:.3f}" for v in expert["label_abs_mean"]))
         console.print(lab)
+        if expert:
+            who = ", ".join(f"{k} {v}" for k, v in expert["flown_by"].items())
+            console.print(f"expert labels: {expert['labelled']} of {summary['records']} records labelled; "
+                          f"flown by {who}")
+        else:
+            console.print("expert labels: none (dataset format 1: train with --label displacement)")
     for name, reason in summary["skipped"].items():
         console.print(f"[red]skipped {name}[/red]: {reason}")
 
