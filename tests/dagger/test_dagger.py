@@ -111,7 +111,7 @@ def test_an_interrupted_dagger_run_resumes_to_the_same_datasets_and_weights(lear
     a, b = _weights(whole / run), _weights(resumed / run)
     assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
     rows = dagger_rows(resumed)
-    assert {r.name for r in rows} == {"behaviour cloning", "DAgger round 1", "expert", "straight", "forward"}
+    assert {r.name for r in rows} == {"start (round 0)", "DAgger round 1", "expert", "straight", "forward"}
     assert all(r.n == 1 for r in rows)
     assert (resumed / "dagger.png").is_file() and "DAgger round 1" in (resumed / "dagger.md").read_text()
     summary = json.loads((resumed / "round-1" / "summary.json").read_text())

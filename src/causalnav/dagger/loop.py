@@ -143,7 +143,10 @@ class FlightJob:
 
 
 @dataclass(frozen=True)
-class FlightResult:
+class RoundSlotResult:
+    """What a worker reports for one slot: the entry written (None: no attempt was placed), the
+    reasons of all attempts, the image size and who flew how many steps."""
+
     slot: int
     entry: EpisodeEntry | None
     reasons: tuple[str, ...]
@@ -162,7 +165,7 @@ def _learner(run: str, protocol: str) -> Pilot:
         return make_pilot(run, protocol)
 
 
-def fly_round_slot(job: FlightJob) -> FlightResult:
+def fly_round_slot(job: FlightJob) -> RoundSlotResult:
     """Fly attempts of one slot until one is placed; write its episode; return the result."""
     import torch
 
@@ -190,12 +193,12 @@ def fly_round_slot(job: FlightJob) -> FlightResult:
         torch.set_num_threads(threads)
     reasons = tuple(str(r.reason) for r in flown.tried)
     if flown.kept is None or flown.kept.episode is None or flown.attempt is None:
-        return FlightResult(job.slot, None, reasons, None, {})
+        return RoundSlotResult(job.slot, None, reasons, None, {})
     episode = flown.kept.episode
     entry = write_episode_group(Path(job.root), job.slot, episode,
                                 seed=dagger_seed(job.seed, job.round, job.slot, flown.attempt),
                                 attempt=flown.attempt, split=job.split, failures=reasons[:-1])
-    return FlightResult(job.slot, entry, reasons, episode.image_size, dict(pilots[-1].counts))
+    return RoundSlotResult(job.slot, entry, reasons, episode.image_size, dict(pilots[-1].counts))
 
 
 def fly_round(plan: Plan, k: int, learner: str) -> Path:

@@ -17,14 +17,14 @@ from typing import Any
 
 from causalnav.errors import DataError
 from causalnav.evaluation.folders import SETTINGS_FILE, read_records
-from causalnav.evaluation.stats import wilson_interval
+from causalnav.evaluation.stats import SuccessRate
 from causalnav.files import write_atomic
 
 ROUND_DIR = re.compile(r"^round-(\d+)$")
 
 
 @dataclass(frozen=True)
-class Row:
+class Row(SuccessRate):
     """One row: a round (``round`` >= 0) or a baseline (``round`` None) in one cell."""
 
     name: str
@@ -36,17 +36,8 @@ class Row:
     beta: float | None = None
     labelled: int | None = None
 
-    @property
-    def rate(self) -> float:
-        return self.successes / self.n if self.n else float("nan")
-
-    @property
-    def interval(self) -> tuple[float, float]:
-        return wilson_interval(self.successes, self.n)
-
     def text(self) -> str:
-        lo, hi = self.interval
-        return f"{100 * self.rate:.0f}% [{100 * lo:.0f}, {100 * hi:.0f}] (n={self.n})"
+        return f"{self.rate_text()} (n={self.n})"
 
 
 def _cells(folder: Path) -> list[tuple[dict[str, Any], dict[int, dict[str, Any]]]]:
@@ -80,7 +71,7 @@ def dagger_rows(out: str | Path) -> list[Row]:
             labelled += int(summary.get("labelled", 0))
             summary = {**summary, "labelled": labelled}
         for settings, records in _cells(folder / "eval"):
-            name = "behaviour cloning" if k == 0 else f"DAgger round {k}"
+            name = "start (round 0)" if k == 0 else f"DAgger round {k}"
             rows.append(_row(name, k, settings, records, summary))
     for settings, records in _cells(out / "baselines"):
         rows.append(_row(str(settings["pilot"]), None, settings, records))
@@ -125,7 +116,7 @@ def figure(rows: list[Row], path: Path) -> Path:
             ax.axhline(100 * base.rate, color=color, linestyle="--", linewidth=1, label=base.name)
             ax.axhspan(100 * lo, 100 * hi, color=color, alpha=0.12)
         ax.set_title(cell)
-        ax.set_xlabel("round (0: behaviour cloning)")
+        ax.set_xlabel("DAgger round (0: the run it started from)")
         ax.set_ylabel("success, % (95% Wilson)")
         ax.set_ylim(-5, 105)
         ax.set_xticks(xs)

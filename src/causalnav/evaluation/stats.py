@@ -22,3 +22,23 @@ def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tup
 def intervals_overlap(a: tuple[float, float], b: tuple[float, float]) -> bool:
     """Whether two intervals ``(low, high)`` share a point."""
     return a[0] <= b[1] and b[0] <= a[1]
+
+
+class SuccessRate:
+    """What every success count shows (mixed into the tables' rows): ``successes`` of ``n``
+    trials, the rate, its 95% Wilson interval and ``"40% [25, 57]"``."""
+
+    successes: int
+    n: int
+
+    @property
+    def rate(self) -> float:
+        return self.successes / self.n if self.n else float("nan")
+
+    @property
+    def interval(self) -> tuple[float, float]:
+        return wilson_interval(self.successes, self.n)
+
+    def rate_text(self) -> str:
+        lo, hi = self.interval
+        return f"{100 * self.rate:.0f}% [{100 * lo:.0f}, {100 * hi:.0f}]"

@@ -20,7 +20,7 @@ from typing import Any
 from causalnav.errors import DataError
 from causalnav.evaluation.cells import PAPER_CELLS, PAPER_N, PAPER_SUCCESS
 from causalnav.evaluation.folders import RECORDS_FILE, SETTINGS_FILE, read_records
-from causalnav.evaluation.stats import wilson_interval
+from causalnav.evaluation.stats import SuccessRate
 from causalnav.pilots import BASELINES
 
 PILOT_ORDER = ("expert", "straight", "forward", "cnn", "lstm", "odernn", "ctgru", "ncp", "cfc", "wired-cfc")
@@ -32,7 +32,7 @@ CSV_COLUMNS = ("protocol", "world", "cell", "row", "pilots", "n", "successes", "
 
 
 @dataclass(frozen=True)
-class Entry:
+class Entry(SuccessRate):
     """One pilot row in one cell: pooled trials of its pilots (seeds); ``records`` are the
     trials themselves (for the intervention measures)."""
 
@@ -58,18 +58,9 @@ class Entry:
         reached = sum(bool(r.get("distractor_reached")) for r in applied)
         return f"reached the distractor in {reached}/{len(applied)}"
 
-    @property
-    def rate(self) -> float:
-        return self.successes / self.n if self.n else float("nan")
-
-    @property
-    def interval(self) -> tuple[float, float]:
-        return wilson_interval(self.successes, self.n)
-
     def text(self) -> str:
-        lo, hi = self.interval
         star = ("*" if self.partial else "") + ("†" if self.shared == "weather" else "")
-        return f"{100 * self.rate:.0f}% [{100 * lo:.0f}, {100 * hi:.0f}] n={self.n}{star}"
+        return f"{self.rate_text()} n={self.n}{star}"
 
 
 @dataclass

@@ -151,7 +151,7 @@ def recover(report: Report, results: Path) -> None:
                "shadowing it (the expert labels every state and flies a share beta of the 1 s "
                "periods); the learner is retrained on the expert data plus every round so far with "
                "the expert's labels, then flown on the same held-out evaluation seeds as the "
-               "baselines. Round 0 is the behaviour-cloned run it started from.")
+               "baselines. Round 0 is the run it started from.")
     for name, rows in folders:
         report.add(f"### {name}\n\n" + markdown(rows))
         path = figure(rows, report.figures / f"dagger-{name.replace('/', '-')}.png")
