@@ -76,7 +76,7 @@ def test_a_folder_written_before_the_new_keys_continues(tmp_path: Path) -> None:
     smoke = load_preset("smoke")
     (tmp_path / "r").mkdir()
     old = "\n".join(line for line in smoke.to_toml().splitlines()
-                    if not line.startswith(("noise", "start_yaw_offset", "label", "rounds", "episodes = 10",
+                    if not line.startswith(("noise", "start_yaw_offset", "target_size", "label", "rounds", "episodes = 10",
                                             "beta", "hold", "[dagger]")) and "epochs = 2" not in line)
     (tmp_path / "r" / "preset.toml").write_text(old + "\n")
     assert "[dagger]" not in old and "label" not in old

@@ -96,6 +96,10 @@ class Rerenderer:
         if self._current.get(key) != slot:
             options = None if attrs["world_seed"] is None else {"world_seed": int(attrs["world_seed"])}
             env.reset(seed=int(attrs["episode_seed"]), options=options)
+            # the cube the episode was recorded with (collect --target-size; 0.5 m before)
+            size = (attrs.get("task_config") or {}).get("target_size")
+            if size is not None:
+                env.unwrapped.set_marker_size(0, float(size))
             self._current[key] = slot
         return env.unwrapped
 

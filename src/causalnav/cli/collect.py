@@ -25,6 +25,7 @@ def collect_command(
     progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
     noise: Annotated[float, typer.Option(help="DART: std of the noise (m/s) added to each horizontal component of the expert's executed command; the label stays its clean command (0: none).")] = 0.0,
     noise_hold: Annotated[float, typer.Option(help="Seconds each noise draw is held (time-correlated noise).")] = 0.5,
+    target_size: Annotated[float, typer.Option(help="Edge of the red target cube, m (static-target tasks; the paper's voxel: 1.0).")] = 0.5,
     start_yaw_offset: Annotated[float, typer.Option(help="The target starts at least this many degrees off the camera axis, still in view (static-target tasks; < 35 with the default camera).")] = 0.0,
 ) -> None:
     """Collect expert episodes into OUT; rerun the same command to resume after an interruption."""
@@ -40,6 +41,7 @@ def collect_command(
         val_fraction=val_fraction, test_fraction=test_fraction, ray_address=ray_address,
         progress=progress,
         expert={"yaw": yaw}, noise=noise, noise_hold=noise_hold, start_yaw_offset=start_yaw_offset,
+        target_size=target_size,
     )
     root = collect(config)
     summary = dataset_summary(root, labels=False)

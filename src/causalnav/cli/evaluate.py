@@ -22,6 +22,7 @@ def evaluate_command(
     video: Annotated[int, typer.Option(help="Write the first N flights of each pilot x cell as videos (and as a flights dataset).")] = 0,
     image_size: Annotated[int | None, typer.Option(help="Camera side in px (default: each run's own; 32 for pilots that do not look).")] = None,
     time_limit: Annotated[float, typer.Option(help="Simulated seconds per trial (the authors': 30).")] = 30.0,
+    target_size: Annotated[float | None, typer.Option(help="Edge of the static tasks' red cube, m (default 0.5; give what the run's data was collected with).")] = None,
     max_attempts: Annotated[int, typer.Option(help="Attempts per trial whose task placement may fail.")] = 20,
     intervention: Annotated[str | None, typer.Option(help="Change the scene 2 s into each flight: move-target or distractor (static tasks).")] = None,
     ray_address: Annotated[str | None, typer.Option(help="Run on Ray: 'local' or a cluster address (pip install -e '.[cluster]').")] = None,
@@ -37,7 +38,7 @@ def evaluate_command(
         pilots=tuple(pilot), cells=tuple(cells) if cells else (f"{task}-{weather}",), world=world,
         protocol=protocol, trials=trials, seed=seed, workers=workers, out=out, video=video,
         image_size=image_size, time_limit_s=time_limit, max_attempts=max_attempts,
-        intervention=intervention, ray_address=ray_address, progress=progress,
+        intervention=intervention, ray_address=ray_address, progress=progress, target_size=target_size,
     )
     root = evaluate(config)
     console = Console()

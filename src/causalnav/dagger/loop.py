@@ -30,7 +30,7 @@ from __future__ import annotations
 import json
 import time
 from collections import Counter
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -62,11 +62,14 @@ class Plan:
     data: str
     expert: dict[str, Any]
     cells: tuple[str, ...]
+    #: the expert dataset's task options (target size, start offset): the rounds fly them too
+    task_options: dict[str, Any]
 
     def identity(self) -> dict[str, Any]:
         return {**self.config.identity(), "model": self.model, "task": self.task, "world": self.world,
                 "env_id": self.env_id, "image_size": self.image_size, "data": self.data,
-                "expert": self.expert, "eval_cells": list(self.cells)}
+                "expert": self.expert, "eval_cells": list(self.cells),
+                **({"task_options": self.task_options} if self.task_options else {})}
 
     def round_dir(self, k: int) -> Path:
         return self.config.out / f"round-{k}"
@@ -98,7 +101,7 @@ def make_plan(config: DaggerConfig) -> Plan:
     return Plan(config=config, model=str(run.meta["model"]), train=dict(run.meta["train_config"]),
                 task=task, world=ENV_WORLDS.get(env_id, env_id), env_id=env_id,
                 image_size=int(flight.image_size), data=str(Path(data).resolve()), expert=expert,
-                cells=tuple(cells))
+                cells=tuple(cells), task_options=dict(dataset.config.get("task_options") or {}))
 
 
 def _open_settings(plan: Plan) -> None:
@@ -140,6 +143,7 @@ class FlightJob:
     max_steps: int
     max_attempts: int
     split: str
+    task_options: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -178,7 +182,8 @@ def fly_round_slot(job: FlightJob) -> RoundSlotResult:
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # the same numbers whatever the number of workers
     try:
-        env = cached_env(job.env_id, task=job.task, image_size=job.image_size, max_steps=job.max_steps)
+        env = cached_env(job.env_id, task=job.task, image_size=job.image_size, max_steps=job.max_steps,
+                         task_options=job.task_options)
         learner = _learner(job.run, job.protocol)
         pilots: list[ShadowedFlight] = []
 
@@ -213,14 +218,15 @@ def fly_round(plan: Plan, k: int, learner: str) -> Path:
                 "world": plan.world, "env_id": plan.env_id, "image_size": plan.image_size,
                 "seed": c.seed, "episodes": c.episodes, "expert": plan.expert, "protocol": c.protocol,
                 "beta": c.beta_of(k), "hold_s": c.hold_s, "time_limit_s": c.time_limit_s,
-                "rule": plan.identity()["rule"]}
+                "rule": plan.identity()["rule"],
+                **({"task_options": plan.task_options} if plan.task_options else {})}
     writer = DatasetWriter(root, identity, requested_episodes=c.episodes, val_fraction=0.2,
                            split_seed=c.seed, test_fraction=0.0)
     todo = [j for j in range(c.episodes) if j not in writer.finished_slots]
     jobs = [FlightJob(root=str(root), round=k, slot=j, seed=c.seed, run=str(learner), protocol=c.protocol,
                       env_id=plan.env_id, task=plan.task, image_size=plan.image_size, expert=plan.expert,
                       beta=c.beta_of(k), hold_s=c.hold_s, max_steps=round(c.time_limit_s * CONTROL_RATE_HZ),
-                      max_attempts=c.max_attempts, split=writer.split_of(j))
+                      max_attempts=c.max_attempts, split=writer.split_of(j), task_options=plan.task_options)
             for j in todo]
     with CollectProgress(total=c.episodes, done=c.episodes - len(todo), enabled=c.progress) as progress:
         for result in run_jobs(fly_round_slot, jobs, c.workers, c.ray_address):
@@ -256,7 +262,7 @@ def evaluate_round(plan: Plan, out: Path, pilots: tuple[str, ...]) -> Path:
     return evaluate(EvalConfig(pilots=pilots, cells=plan.cells, world=plan.env_id, protocol=c.protocol,
                                trials=c.eval_trials, seed=c.eval_seed, workers=c.workers,
                                out=out, time_limit_s=c.time_limit_s, ray_address=c.ray_address,
-                               progress=c.progress))
+                               progress=c.progress, target_size=plan.task_options.get("target_size")))
 
 
 def dagger(config: DaggerConfig) -> Path:

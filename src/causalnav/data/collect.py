@@ -101,7 +101,8 @@ class CollectConfig:
     the expert's executed command (DART; 0: none), the label staying its clean command;
     ``noise_hold``: seconds each noise draw is held (time-correlated); ``start_yaw_offset``:
     the target starts at least this many degrees off the camera axis (still in view; tasks
-    with a static target: ``static``, ``static-detour``, ``occlusion``).
+    with a static target: ``static``, ``static-detour``, ``occlusion``); ``target_size``: the
+    edge of their red cube, m (the paper's voxel: 1.0).
     """
 
     task: str = "static"
@@ -122,6 +123,7 @@ class CollectConfig:
     noise: float = 0.0
     noise_hold: float = 0.5
     start_yaw_offset: float = 0.0
+    target_size: float = 0.5
     env_id: str = field(init=False)
 
     def __post_init__(self) -> None:
@@ -164,7 +166,7 @@ class CollectConfig:
         if self.noise > 0 and self.flight_fn != DEFAULT_FLIGHT_FN:
             raise ConfigError(f"--noise is injected into the expert's flight; flight_fn "
                               f"{self.flight_fn!r} flies its own")
-        if self.start_yaw_offset:
+        if self.task_options():
             from causalnav.tasks.protocol import make_task
 
             make_task(self.task, self.task_options())  # an offset out of view fails here
@@ -176,8 +178,14 @@ class CollectConfig:
         return NoiseConfig(sigma=self.noise, hold_s=self.noise_hold)
 
     def task_options(self) -> dict[str, Any]:
-        """Fields of the task's config set by the collection (``start_yaw_offset``)."""
-        return {"min_bearing_deg": float(self.start_yaw_offset)} if self.start_yaw_offset else {}
+        """Fields of the task's config set by the collection (``start_yaw_offset``,
+        ``target_size``), only those away from the task's defaults."""
+        options: dict[str, Any] = {}
+        if self.start_yaw_offset:
+            options["min_bearing_deg"] = float(self.start_yaw_offset)
+        if self.target_size != 0.5:
+            options["target_size"] = float(self.target_size)
+        return options
 
     def resolved_expert(self) -> Any:
         """``expert`` for the flight function: ``ExpertConfig()`` when ``None`` and a dict turned into an

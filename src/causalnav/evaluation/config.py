@@ -58,6 +58,8 @@ class EvalConfig:
         image_size: camera side in px; None: each run's own, and 32 px for pilots that do not look.
         time_limit_s: simulated seconds per trial (the authors' configs: 30).
         max_attempts: attempts per trial whose placement may fail before the cell is refused.
+        target_size: edge of the static tasks' red cube, m (None: the task's 0.5; give the size
+            the run's data was collected with, ``collect --target-size``).
         intervention: None, ``move-target`` or ``distractor`` (see
             :mod:`causalnav.evaluation.interventions`), at ``intervention_s`` seconds.
         progress: show a progress bar.
@@ -79,6 +81,7 @@ class EvalConfig:
     intervention_s: float = 2.0
     ray_address: str | None = None
     progress: bool = True
+    target_size: float | None = None
     env_id: str = field(init=False)
 
     def __post_init__(self) -> None:
@@ -112,6 +115,18 @@ class EvalConfig:
             check_intervention(self.intervention, cell.task)
         if not self.intervention_s >= 0:
             raise ConfigError(f"intervention_s={self.intervention_s!r}; give seconds >= 0")
+        if self.target_size is not None:
+            from causalnav.tasks.static import StaticConfig
+
+            StaticConfig(target_size=self.target_size)  # out of range: ConfigError
+
+    def task_options(self, task: str) -> dict[str, Any]:
+        """The task options of ``task``'s cells (the target size of the static-target tasks)."""
+        from causalnav.evaluation.interventions import STATIC_TASKS
+
+        if self.target_size is None or task not in STATIC_TASKS:
+            return {}
+        return {"target_size": float(self.target_size)}
 
     @property
     def world_kind(self) -> str:
@@ -148,6 +163,7 @@ class TrialJob:
     video: bool
     intervention: str | None = None
     intervention_s: float = 2.0
+    task_options: dict[str, Any] = field(default_factory=dict)
 
 
 def resolve_pilot(spec: str, image_size: int | None, protocol: str) -> PilotSpec:

@@ -94,7 +94,7 @@ def evaluate(config: EvalConfig, on_record: Callable[[dict[str, Any]], None] | N
             jobs += [TrialJob(str(folder), pilot.spec, config.protocol, config.env_id, cell.task,
                               cell.weather, pilot.image_size, config.seed, k, config.max_attempts,
                               config.time_limit_s, k < config.video, config.intervention,
-                              config.intervention_s)
+                              config.intervention_s, config.task_options(cell.task))
                      for k in range(config.trials) if k not in done]
     with EvalProgress(total=config.trials * len(folders), done=sum(len(d) for d, _ in folders.values()),
                       enabled=config.progress) as progress:

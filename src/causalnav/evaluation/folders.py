@@ -41,7 +41,9 @@ def cell_settings(config: EvalConfig, pilot: PilotSpec, cell: EvalCell) -> dict[
             "trials": config.trials, "seed": config.seed, "image_size": pilot.image_size,
             "time_limit_s": config.time_limit_s, "max_attempts": config.max_attempts,
             "intervention": config.intervention,
-            "intervention_s": config.intervention_s if config.intervention else None}
+            "intervention_s": config.intervention_s if config.intervention else None,
+            # only when set, so that folders flown before the option resume
+            **({"task_options": config.task_options(cell.task)} if config.task_options(cell.task) else {})}
 
 
 def flown_as(spec: str, protocol: str, cell: EvalCell) -> tuple[str, EvalCell]:

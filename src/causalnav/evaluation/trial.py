@@ -48,7 +48,7 @@ def fly_trial(job: TrialJob) -> dict[str, Any]:
     torch.set_num_threads(1)  # the same numbers whatever the number of workers
     try:
         env = cached_env(job.env_id, task=job.task, weather=job.weather, image_size=job.image_size,
-                         max_steps=round(job.time_limit_s * CONTROL_RATE_HZ))
+                         max_steps=round(job.time_limit_s * CONTROL_RATE_HZ), task_options=job.task_options)
         pilot = _pilot(job.pilot, job.protocol)
         # a backend without procedural worlds (AirSim) has one map: the seed places the start
         procedural = bool(env.unwrapped.procedural_world)

@@ -109,7 +109,8 @@ class Plan:
                         continue
                     common = {"cells": (cell.name,), "world": world, "protocol": protocol,
                               "trials": e.trials, "seed": self.preset.seed, "workers": e.workers,
-                              "out": self.out / "evals", "ray_address": ray_address, "progress": False}
+                              "out": self.out / "evals", "ray_address": ray_address, "progress": False,
+                              "target_size": self.preset.data.target_size if self.preset.data.target_size != 0.5 else None}
                     configs.append(EvalConfig(pilots=pilots, video=e.video, **common))
                     if cell.task in STATIC_TASKS and cell.weather == "Clear-v0" and cell.task == "static":
                         configs += [EvalConfig(pilots=pilots, intervention=i, **common) for i in e.interventions]
@@ -240,7 +241,8 @@ def stage_collect(plan: Plan, view: LiveView, ray_address: str | None) -> None:
         collect(CollectConfig(task=ds.task, world=ds.world, episodes=d.episodes, seed=plan.preset.seed,
                               image_size=d.image_size, weather=d.weather, out=ds.path, workers=d.workers,
                               expert={"yaw": ds.yaw}, ray_address=ray_address, progress=False,
-                              noise=d.noise, noise_hold=d.noise_hold, start_yaw_offset=d.start_yaw_offset),
+                              noise=d.noise, noise_hold=d.noise_hold, start_yaw_offset=d.start_yaw_offset,
+                              target_size=d.target_size),
                 on_result=lambda _r: advance(1))
     view.done("collect")
 

@@ -57,6 +57,7 @@ class DataStage:
     noise: float = 0.0
     noise_hold: float = 0.5
     start_yaw_offset: float = 0.0
+    target_size: float = 0.5
 
     def __post_init__(self) -> None:
         from causalnav.expert.shadow import NoiseConfig
@@ -82,10 +83,9 @@ class DataStage:
         conv_output_shape(_positive("data", "image_size", self.image_size))
         resolve_weather_name(self.weather)
         NoiseConfig(sigma=self.noise, hold_s=self.noise_hold)
-        if self.start_yaw_offset:
-            from causalnav.tasks.static import StaticConfig
+        from causalnav.tasks.static import StaticConfig
 
-            StaticConfig(min_bearing_deg=self.start_yaw_offset)
+        StaticConfig(min_bearing_deg=self.start_yaw_offset, target_size=self.target_size)
 
 
 @dataclass(frozen=True)

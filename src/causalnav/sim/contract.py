@@ -120,6 +120,10 @@ class FlightEnv(Protocol):
         """Hide marker ``index``."""
         ...
 
+    def set_marker_size(self, index: int, edge: float) -> None:
+        """Make marker ``index`` a cube of ``edge`` m (until the next reset)."""
+        ...
+
     def marker_positions(self) -> np.ndarray:
         """``(K, 3)`` world m, NaN rows for hidden markers."""
         ...

@@ -202,6 +202,7 @@ class CausalNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         data.qpos[h.qpos_adr:h.qpos_adr + 3] = start
         data.qpos[h.qpos_adr + 3:h.qpos_adr + 7] = yaw_quaternion(yaw)
         self.markers.hide_all(data)
+        self.markers.reset_sizes(self.model)  # a task sets its own (static: target_size)
         self.controller.reset(yaw)
         self.step_count = 0
         self.collided = False
@@ -314,6 +315,12 @@ class CausalNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self._require()
         self.markers.set(self.data, index, pos)
         mujoco.mj_kinematics(self.model, self.data)
+
+    def set_marker_size(self, index: int, edge: float) -> None:
+        """Make marker `index` a cube of `edge` m (until the next reset, which restores the
+        marker config's sizes)."""
+        self._require()
+        self.markers.set_size(self.model, index, edge)
 
     def hide_marker(self, index: int) -> None:
         """Hide marker `index`."""

@@ -101,6 +101,20 @@ class Markers:
         data.mocap_pos[self.mocap_ids[i]] = HIDDEN_POSITION
         self.visible[i] = False
 
+    def set_size(self, model: mujoco.MjModel, index: int, edge: float) -> None:
+        """Make marker ``index`` a cube of ``edge`` m (what the camera draws and segments)."""
+        i = self._check(index)
+        if not (isinstance(edge, int | float) and math.isfinite(edge) and 0.0 < edge <= 5.0):
+            raise ConfigError(f"marker size {edge!r} must be in (0, 5] m")
+        gid = self.geom_ids[i]
+        model.geom_size[gid] = edge / 2.0
+        model.geom_rbound[gid] = math.sqrt(3.0) * edge / 2.0
+
+    def reset_sizes(self, model: mujoco.MjModel) -> None:
+        """Every marker back to the size of the marker config."""
+        for i in range(self.count):
+            self.set_size(model, i, self.config.target_size if i == 0 else self.config.blaze_size)
+
     def hide_all(self, data: mujoco.MjData) -> None:
         """Hide every marker."""
         for i in range(self.count):

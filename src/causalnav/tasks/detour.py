@@ -214,6 +214,7 @@ class DetourTask(StaticTask):
         cfg: DetourConfig = self.config
         self.clearance = None
         self.target = None
+        env.set_marker_size(TARGET, cfg.target_size)
         cand, _ = visible_free_targets(env, rng, cfg, self.placement_map)
         start = np.asarray(env.position, dtype=np.float64)
         targets = shifted_targets(start, cand, cfg.lateral_offsets)  # (N, K, 3)

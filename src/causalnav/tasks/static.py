@@ -47,6 +47,9 @@ class StaticConfig:
             horizontally (vertically: the map's inflation), so it rarely turns out occupied.
         near_fallback: when no candidate is found from ``distance[0]`` on (a wall close in
             front), candidates from this distance on are tried, m.
+        target_size: edge of the red cube, m (the paper's voxel: 1.0; ours by default 0.5). At
+            64 px a 0.5 m cube 15 to 25 m away covers under 3 pixels at the start
+            (``causalnav data target-pixels``); ``collect --target-size 1.0`` doubles its side.
         min_bearing_deg: the target lies at least this many degrees off the camera axis at the
             start (``collect --start-yaw-offset``: the data then holds the turns toward it); at
             most :func:`max_bearing_deg` (the target must stay inside the frustum margin).
@@ -61,6 +64,7 @@ class StaticConfig:
     clearance: int = 2
     near_fallback: float = 3.0
     min_bearing_deg: float = 0.0
+    target_size: float = 0.5
     map: MapConfig = field(default_factory=MapConfig)
 
     def __post_init__(self) -> None:
@@ -69,6 +73,8 @@ class StaticConfig:
         check_positive(self, "success_radius", "candidates", "near_fallback")
         if isinstance(self.clearance, bool) or not isinstance(self.clearance, int) or self.clearance < 0:
             raise ConfigError(f"{type(self).__name__}.clearance={self.clearance!r} must be an integer >= 0")
+        if not (isinstance(self.target_size, int | float) and 0.0 < self.target_size <= 5.0):
+            raise ConfigError(f"target size {self.target_size!r} must be in (0, 5] m (the paper's voxel: 1.0)")
         largest = max_bearing_deg(self.frustum_margin)
         if not (isinstance(self.min_bearing_deg, int | float) and 0 <= self.min_bearing_deg < largest):
             raise ConfigError(
@@ -129,6 +135,7 @@ class StaticTask(NavTask):
         return int(hits[0]) if hits.size else None
 
     def place(self, env: FlightEnv, rng: np.random.Generator) -> None:
+        env.set_marker_size(TARGET, self.config.target_size)
         cand, sight = visible_free_targets(env, rng, self.config, self.placement_map)
         pick = self.choose(env, cand, sight)
         if pick is None:

@@ -278,6 +278,15 @@ class AirSimEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self.markers.hide(index)
         self.vehicle.changed()
 
+    def set_marker_size(self, index: int, edge: float) -> None:
+        """Only the markers' own size (0.5 m): the Unreal marker assets are not rescaled here."""
+        from causalnav.sim.markers import MarkerConfig
+
+        default = MarkerConfig()
+        if edge != (default.target_size if index == 0 else default.blaze_size):
+            raise ConfigError(f"marker {index}: AirSim-v0 draws its markers at their asset's size; a "
+                              f"{edge} m cube is not supported there (use the MuJoCo worlds)")
+
     def marker_positions(self) -> NDArray[np.float64]:
         """Positions (K, 3) in m of all markers, NaN rows for hidden ones."""
         return self.markers.positions()

@@ -1,0 +1,50 @@
+"""Task options: fields of a task's config set by name (collect --target-size, --start-yaw-offset)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from causalnav.errors import ConfigError
+from causalnav.sim import make_env
+from causalnav.tasks.protocol import make_task
+
+ENV = "causalnav/Forest-v1"
+
+
+def _target_pixels(task) -> int:
+    env = make_env(ENV, task=task, image_size=128)
+    try:
+        env.reset(seed=3)
+        u = env.unwrapped
+        return int((u.render_frame(segmentation=True).seg == u.target_geom_id).sum())
+    finally:
+        env.close()
+
+
+def test_a_larger_target_cube_covers_more_pixels_of_the_same_start():
+    small = _target_pixels(make_task("static"))
+    large = _target_pixels(make_task("static", {"target_size": 1.0}))
+    assert small >= 1 and large >= 2.5 * small  # twice the side: about four times the area
+
+
+def test_the_next_reset_restores_the_marker_size_of_a_task_without_the_option():
+    env = make_env(ENV, task=make_task("static", {"target_size": 1.5}), image_size=32)
+    try:
+        env.reset(seed=0)
+        u = env.unwrapped
+        np.testing.assert_allclose(u.model.geom_size[u.target_geom_id], 0.75)
+        u.task = make_task("hiking")
+        env.reset(seed=0)
+        np.testing.assert_allclose(u.model.geom_size[u.target_geom_id], 0.25)
+    finally:
+        env.close()
+
+
+def test_unknown_or_out_of_range_options_are_refused():
+    with pytest.raises(ConfigError, match=r"no option\(s\) \['colour'\]; its options: .*target_size"):
+        make_task("static", {"colour": "blue"})
+    with pytest.raises(ConfigError, match=r"target size 9.0 must be in \(0, 5\] m"):
+        make_task("static", {"target_size": 9.0})
+    with pytest.raises(ConfigError, match="no option"):
+        make_task("chase", {"target_size": 1.0})
