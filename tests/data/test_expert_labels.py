@@ -92,3 +92,27 @@ def test_data_info_counts_the_expert_labels_and_says_when_there_are_none(tmp_pat
     assert expert["episodes"] == 2 and expert["labelled"] == 60
     assert expert["flown_by"] == {"expert": 60, "learner": 0, "noise": 0}
     assert dataset_summary(FORMAT1)["expert_labels"] is None
+
+
+def test_whole_episodes_keeps_short_episodes_and_every_episodes_end(tmp_path):
+    """DAgger's crashes end early: their records train too, padded, the padding left out."""
+    from causalnav.data.store import DatasetWriter
+
+    writer = DatasetWriter(tmp_path / "ds", {"task": "static", "world": "forest"}, requested_episodes=2,
+                           val_fraction=0.2, test_fraction=0.0)
+    for slot, length in ((0, 10), (1, 30)):
+        episode = make_synthetic_episode(length, 16, seed=slot)
+        from causalnav.data.store import write_episode_group
+
+        writer.record(write_episode_group(tmp_path / "ds", slot, episode, seed=slot, attempt=0,
+                                          split="train"), (16, 16))
+    plain = WindowDataset(tmp_path / "ds", "all", window=16, stride=8, label="expert")
+    assert plain.episodes == [1] and [plain.window_index(i) for i in range(len(plain))] == [(1, 0), (1, 8)]
+    whole = WindowDataset(tmp_path / "ds", "all", window=16, stride=8, label="expert", whole_episodes=True)
+    assert [whole.window_index(i) for i in range(len(whole))] == [(0, 0), (1, 0), (1, 8), (1, 13)]
+    images, labels = whole[0]
+    assert images.shape[0] == 16 and (images[9:] == images[9]).all()  # the last frame held
+    assert np.isfinite(labels[:10].numpy()).all() and np.isnan(labels[10:].numpy()).all()
+    from causalnav.training.losses import valid_label_mask
+
+    assert int(valid_label_mask(labels[None]).sum()) == 10

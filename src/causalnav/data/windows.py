@@ -74,6 +74,10 @@ class WindowDataset(TorchDataset[tuple[torch.Tensor, torch.Tensor]]):
             frames as a tensor ``(window, H, W, 3)``.
         label: ``"displacement"`` or ``"expert"`` (see the module docstring; ``DataError`` when
             an episode holds no expert labels: one written in dataset format 1).
+        whole_episodes: use every labelled record, however short the episode (DAgger's crashes
+            end early, and their last records are the ones that matter): an episode shorter
+            than a window gives one window padded with its last frame and NaN labels (left out
+            of the loss), and every longer one also gives the window that ends at its end.
 
     Raises ``DataError`` when no episode of the split has ``window + 1`` records. Episodes that
     are too short, or in which the drone never moves, are left out (logged).
@@ -93,6 +97,7 @@ class WindowDataset(TorchDataset[tuple[torch.Tensor, torch.Tensor]]):
         verify: Verify = "quick",
         transform: Callable[[np.ndarray], torch.Tensor] | None = None,
         label: str = "displacement",
+        whole_episodes: bool = False,
     ) -> None:
         if split not in (*SPLITS, ALL_EPISODES):
             raise ConfigError(f"split={split!r}; use one of {[*SPLITS, ALL_EPISODES]}")
@@ -113,19 +118,30 @@ class WindowDataset(TorchDataset[tuple[torch.Tensor, torch.Tensor]]):
                 "with --test-fraction 0.2, or pass test_fraction to re-split"
             )
         self._labels: dict[int, np.ndarray] = {}
+        #: records of the episodes shorter than a window (padded to one), by slot
+        self._short: dict[int, int] = {}
         starts: list[tuple[int, int]] = []
         short, still = [], []
         for slot in self.slots:
             length = self.dataset.entry(slot).length
-            if length < window + 1:
+            if length < window + 1 and not (whole_episodes and length >= 2):
                 short.append(slot)
                 continue
             labels = self._read_labels(slot)
             if labels is None:
                 still.append(slot)
                 continue
+            if length < window + 1:  # whole_episodes: one padded window
+                pad = np.full((window - len(labels), 3), np.nan, dtype=np.float32)
+                self._labels[slot] = np.concatenate([labels, pad]) if len(pad) else labels[:window]
+                self._short[slot] = length
+                starts.append((slot, 0))
+                continue
             self._labels[slot] = labels
-            starts += [(slot, s) for s in window_starts(length, window, stride)]
+            mine = list(window_starts(length, window, stride))
+            if whole_episodes and mine[-1] != length - window - 1:
+                mine.append(length - window - 1)  # the window that ends at the episode's end
+            starts += [(slot, s) for s in mine]
         if short or still:
             log.info("%s split %s: left out %d episodes shorter than %d records, %d without a "
                      "label", self.dataset.root, split, len(short), window + 1, len(still))
@@ -193,12 +209,15 @@ class WindowDataset(TorchDataset[tuple[torch.Tensor, torch.Tensor]]):
         if not -len(self) <= index < len(self):
             raise IndexError(f"window {index} out of range for {len(self)} windows")
         slot, start = self.window_index(index)
-        stop = start + self.window
+        stop = min(start + self.window, self._short.get(slot, start + self.window))
         if slot in self._images:
             frames = self._images[slot][start:stop]
         else:
             frames = self.dataset.read(slot, IMAGE, start, stop)
+        if len(frames) < self.window:  # a short episode: its last frame held
+            frames = np.concatenate([frames, np.repeat(frames[-1:], self.window - len(frames), axis=0)])
         frames = np.ascontiguousarray(frames)
+        stop = start + self.window
         images = self.transform(frames) if self.transform is not None else torch.from_numpy(frames)
         labels = torch.from_numpy(self._labels[slot][start:stop].copy())
         return images, labels

@@ -268,8 +268,11 @@ class WindowDataModule(pl.LightningDataModule):
                             f"{self.config.window}-step window; collect longer episodes")
         if split != "train" or not config.extra_data:
             return windows
+        # every labelled record of the extra data (DAgger's crashes end early: their last
+        # records are the recovery states)
         extra = [WindowDataset(path, ALL_EPISODES, window=config.window, stride=stride,
-                               in_memory=config.in_memory, transform=transform, label=config.label)
+                               in_memory=config.in_memory, transform=transform, label=config.label,
+                               whole_episodes=True)
                  for path in config.extra_data]
         return ConcatWindows([windows, *extra])
 
