@@ -124,8 +124,10 @@ class EvalConfig:
         """The task options of ``task``'s cells (the target size of the static-target tasks)."""
         from causalnav.evaluation.interventions import STATIC_TASKS
 
-        if self.target_size is None or task not in STATIC_TASKS:
-            return {}
+        from causalnav.tasks.static import StaticConfig
+
+        if self.target_size is None or task not in STATIC_TASKS or self.target_size == StaticConfig().target_size:
+            return {}  # the default cube: settings as before the option existed
         return {"target_size": float(self.target_size)}
 
     @property
