@@ -48,3 +48,19 @@ def test_unknown_or_out_of_range_options_are_refused():
         make_task("static", {"target_size": 9.0})
     with pytest.raises(ConfigError, match="no option"):
         make_task("chase", {"target_size": 1.0})
+
+
+def test_evaluation_flies_the_cube_size_it_is_given_on_the_static_target_tasks(tmp_path):
+    from causalnav.evaluation import EvalConfig, evaluate, read_records
+    from causalnav.evaluation.config import EvalConfig as Config
+
+    assert Config(pilots=("forward",), target_size=1.0).task_options("static-detour") == {"target_size": 1.0}
+    assert Config(pilots=("forward",), target_size=1.0).task_options("chase") == {}
+    assert Config(pilots=("forward",), target_size=0.5).task_options("static") == {}
+    with pytest.raises(ConfigError, match="target size"):
+        Config(pilots=("forward",), target_size=0.0)
+    out = evaluate(EvalConfig(pilots=("straight",), trials=1, out=tmp_path, target_size=1.0, progress=False,
+                              time_limit_s=3.0))
+    settings = next(out.rglob("settings.json"))
+    assert '"target_size": 1.0' in settings.read_text()
+    assert len(read_records(settings.parent)) == 1
