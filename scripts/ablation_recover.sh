@@ -25,14 +25,12 @@ run() { ls -d "$1"/*/"$2"/seed0; }
 if has bc || has expert; then t collect "$OUT/data-expert"; fi
 if has noise || has dagger; then t collect "$OUT/data-noise" --noise "$NOISE" --noise-hold 0.5 --start-yaw-offset "$OFFSET"; fi
 for m in $MODELS; do
-  pilots=()
-  if has bc; then t train "$OUT/data-expert" "$m" "$OUT/runs-bc" displacement; pilots+=(--pilot "$(run "$OUT/runs-bc" "$m")"); fi
-  if has expert; then t train "$OUT/data-expert" "$m" "$OUT/runs-expert" expert; pilots+=(--pilot "$(run "$OUT/runs-expert" "$m")"); fi
+  # one evaluation folder per row: two runs of one model and seed share a pilot name
+  evaluate() { t causalnav evaluate --pilot "$(run "$OUT/runs-$1" "$m")" --task static --weather clear --protocol free \
+    --trials "$TRIALS" --seed 777 --workers "$W" --target-size "$TARGET" --out "$OUT/eval-$1" --no-progress 2>&1 | quiet | tail -4; }
+  if has bc; then t train "$OUT/data-expert" "$m" "$OUT/runs-bc" displacement; evaluate bc; fi
+  if has expert; then t train "$OUT/data-expert" "$m" "$OUT/runs-expert" expert; evaluate expert; fi
   if has noise || has dagger; then t train "$OUT/data-noise" "$m" "$OUT/runs-noise" expert; fi
-  if (( ${#pilots[@]} )); then
-    t causalnav evaluate "${pilots[@]}" --task static --weather clear --protocol free --trials "$TRIALS" --seed 777 \
-      --workers "$W" --target-size "$TARGET" --out "$OUT/eval" --no-progress 2>&1 | quiet | tail -4
-  fi
   # the noise run is the DAgger folder's round 0 (evaluated there, beside the baselines)
   if has noise || has dagger; then
     t causalnav dagger --run "$(run "$OUT/runs-noise" "$m")" --data "$OUT/data-noise" --out "$OUT/dagger/$m" \
