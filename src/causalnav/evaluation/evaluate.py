@@ -66,7 +66,9 @@ def evaluate(config: EvalConfig, on_record: Callable[[dict[str, Any]], None] | N
     cells = resolve_cells(config.cells)
     pilots = [resolve_pilot(p, config.image_size, config.protocol) for p in config.pilots]
     if len({p.key for p in pilots}) != len(pilots):
-        raise ConfigError(f"the same pilot is given twice: {[p.key for p in pilots]}")
+        raise ConfigError(f"the same pilot is given twice: {[p.key for p in pilots]}; two runs of one "
+                          "model, seed, task and world share a folder name: evaluate them into "
+                          "separate --out folders")
     jobs: list[TrialJob] = []
     folders: dict[str, tuple[dict[int, dict[str, Any]], dict[str, Any]]] = {}
     flights: dict[str, Any] = {}
