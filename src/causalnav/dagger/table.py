@@ -108,7 +108,9 @@ def figure(rows: list[Row], path: Path) -> Path:
         mine = sorted((r for r in rows if r.cell == cell and r.round is not None), key=lambda r: r.round or 0)
         xs = [r.round for r in mine]
         ys = [100 * r.rate for r in mine]
-        err = [[100 * (r.rate - r.interval[0]) for r in mine], [100 * (r.interval[1] - r.rate) for r in mine]]
+        # clamped: at 0 or n successes the Wilson bound equals the rate up to rounding
+        err = [[max(0.0, 100 * (r.rate - r.interval[0])) for r in mine],
+               [max(0.0, 100 * (r.interval[1] - r.rate)) for r in mine]]
         ax.errorbar(xs, ys, yerr=err, marker="o", capsize=3, label="learner", color="C0", zorder=3)
         for i, base in enumerate(r for r in rows if r.cell == cell and r.round is None):
             lo, hi = base.interval
