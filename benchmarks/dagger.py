@@ -82,6 +82,16 @@ def measure(episodes: int, beta: float, size: int = SIZE) -> dict[str, float]:
     return out
 
 
+def cpu_name() -> str:
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--episodes", type=int, default=8)
@@ -90,7 +100,7 @@ def main() -> None:
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     figures = measure(3 if args.quick else args.episodes, args.beta)
-    print(f"CPU: {platform.processor() or platform.machine()}, one process, {SIZE} px, beta {args.beta}")
+    print(f"CPU: {cpu_name()}, one process, {SIZE} px, beta {args.beta}")
     for key, value in figures.items():
         print(f"  {key:32s} {value:10.2f}")
     print(f"dagger_vs_collect = {figures['dagger_vs_collect']:.2f} (target >= 0.7)")
