@@ -141,9 +141,9 @@ def test_bad_dagger_settings_say_what_to_do(learner, tmp_path):
         _config(learner, tmp_path, rounds=0)
     with pytest.raises(ConfigError, match="--episodes=-1"):
         _config(learner, tmp_path, episodes=-1)
-    with pytest.raises(ConfigError, match="takes 32 px images.*--image-size 64"):
+    with pytest.raises(ConfigError, match=r"takes 32 px images.*--image-size 64"):
         make_plan(_config(learner, tmp_path, image_size=64))
-    with pytest.raises(ConfigError, match="trained on the 'static' task.*'chase'"):
+    with pytest.raises(ConfigError, match=r"trained on the 'static' task.*'chase'"):
         make_plan(_config(learner, tmp_path, task="chase"))
 
 
@@ -152,5 +152,5 @@ def test_an_output_folder_of_another_dagger_run_is_refused(learner, tmp_path):
 
     _open_settings(make_plan(_config(learner, tmp_path / "out")))
     _open_settings(make_plan(_config(learner, tmp_path / "out", rounds=3)))  # more rounds: the same run
-    with pytest.raises(ConfigError, match="holds another DAgger run .*beta.*choose a new --out"):
+    with pytest.raises(ConfigError, match=r"holds another DAgger run .*beta.*choose a new --out"):
         _open_settings(make_plan(_config(learner, tmp_path / "out", beta=0.9)))

@@ -28,7 +28,7 @@ def test_a_format_1_dataset_still_reads_with_displacement_labels(tmp_path):
     windows = WindowDataset(FORMAT1, "train", window=8, stride=8, split_seed=0, val_fraction=0.3,
                             test_fraction=0.0)
     assert len(windows) > 0
-    with pytest.raises(DataError, match="holds no expert labels .* --label displacement"):
+    with pytest.raises(DataError, match=r"holds no expert labels .* --label displacement"):
         WindowDataset(FORMAT1, "train", window=8, stride=8, label="expert", split_seed=0,
                       val_fraction=0.3, test_fraction=0.0)
 

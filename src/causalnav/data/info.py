@@ -12,7 +12,15 @@ import numpy as np
 from causalnav.data.labels import direction_labels
 from causalnav.data.manifest import SPLITS
 from causalnav.data.reader import Verify, open_dataset
-from causalnav.data.schema import FLOWN_BY, FLOWN_BY_NAMES, IMAGE, LABEL, LABELLED, POSITION, QUATERNION
+from causalnav.data.schema import (
+    FLOWN_BY,
+    FLOWN_BY_NAMES,
+    IMAGE,
+    LABEL,
+    LABELLED,
+    POSITION,
+    QUATERNION,
+)
 from causalnav.data.store import EPISODES_GROUP
 
 

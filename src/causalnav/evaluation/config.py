@@ -123,7 +123,6 @@ class EvalConfig:
     def task_options(self, task: str) -> dict[str, Any]:
         """The task options of ``task``'s cells (the target size of the static-target tasks)."""
         from causalnav.evaluation.interventions import STATIC_TASKS
-
         from causalnav.tasks.static import StaticConfig
 
         if self.target_size is None or task not in STATIC_TASKS or self.target_size == StaticConfig().target_size:

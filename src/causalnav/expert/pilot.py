@@ -31,11 +31,16 @@ from numpy.typing import NDArray
 
 from causalnav.errors import ConfigError, check_fields
 from causalnav.geometry import bearing
-from causalnav.planning.planner import TARGET_OCCUPIED, PlannerConfig, Visibility, plan_path
+from causalnav.planning.planner import (
+    TARGET_OCCUPIED,
+    UNREACHABLE,
+    PlannerConfig,
+    Visibility,
+    plan_path,
+)
 from causalnav.planning.pursuit import PurePursuit, PursuitConfig
 from causalnav.planning.voxel_map import MapConfig, VoxelMap
 from causalnav.tasks.commands import DEFAULT_YAW_RATE, check_yaw_rule, follow_velocity
-from causalnav.planning.planner import UNREACHABLE
 from causalnav.tasks.rollout import NO_GOAL, PATH_OCCUPIED, PilotAbort
 
 if TYPE_CHECKING:
