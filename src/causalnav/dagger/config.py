@@ -48,7 +48,7 @@ class DaggerConfig:
 
     Attributes:
         run: the learner to start from (a run folder of ``causalnav train``).
-        rounds: rounds K; episodes: flights per round.
+        rounds: rounds K; episodes: flights per round (in clear weather, as the expert data).
         protocol: ``free`` or ``paper`` (how the learner's direction is flown).
         out: the DAgger folder (``round-<k>/{data,runs,eval}``, ``baselines/``, the table).
         task, world, image_size: the flights' task, world and camera size; None: the run's.
