@@ -14,7 +14,7 @@ from causalnav.dagger.loop import FlightJob, fly_round, fly_round_slot, train_ro
 from causalnav.data.reader import open_dataset
 from causalnav.data.record import expert_steps, record_expert_flight
 from causalnav.data.synthetic import write_synthetic_dataset
-from causalnav.errors import ConfigError
+from causalnav.errors import ConfigError, DataError
 from causalnav.expert import ExpertConfig
 from causalnav.sim import make_env
 from causalnav.training import TrainConfig, train
@@ -137,6 +137,8 @@ def test_an_interrupted_dagger_run_resumes_to_the_same_datasets_and_weights(lear
 
 
 def test_bad_dagger_settings_say_what_to_do(learner, tmp_path):
+    with pytest.raises(DataError, match=r"--run .*missing does not exist: give a run folder"):
+        make_plan(_config(tmp_path / "missing", tmp_path))
     with pytest.raises(ConfigError, match="--rounds=0"):
         _config(learner, tmp_path, rounds=0)
     with pytest.raises(ConfigError, match="--episodes=-1"):

@@ -78,10 +78,13 @@ class Plan:
 def make_plan(config: DaggerConfig) -> Plan:
     """Resolve ``config`` against its run; ``ConfigError`` when they disagree (saying both)."""
     from causalnav.data.reader import open_dataset
-    from causalnav.pilots import BASELINES, load_policy_run
+    from causalnav.pilots import load_policy_run
     from causalnav.sim.registry import ENV_WORLDS, env_id_for
 
-    run = load_policy_run(config.run, baselines=BASELINES)
+    if not Path(config.run).exists():
+        raise DataError(f"--run {config.run} does not exist: give a run folder written by causalnav train "
+                        "(runs/<task>-<world>/<model>/seed<k>)")
+    run = load_policy_run(config.run)
     flight = run.flight
     if config.task is not None and config.task != flight.task:
         raise ConfigError(f"{config.run} was trained on the {flight.task!r} task, and DAgger was asked "
