@@ -34,6 +34,7 @@ from causalnav.data.manifest import (
 from causalnav.data.store import DatasetWriter, write_episode_group
 from causalnav.errors import ConfigError, DataError
 from causalnav.parallel import check_workers, run_jobs
+from causalnav.sim.contract import TARGET_SIZE_M
 
 #: The expert, recorded through the rollout loop (:func:`causalnav.data.record.fly_expert_episode`),
 #: unless ``CollectConfig.flight_fn`` names another ``module:function`` with that signature.
@@ -123,7 +124,7 @@ class CollectConfig:
     noise: float = 0.0
     noise_hold: float = 0.5
     start_yaw_offset: float = 0.0
-    target_size: float = 0.5
+    target_size: float = TARGET_SIZE_M
     env_id: str = field(init=False)
 
     def __post_init__(self) -> None:
@@ -183,7 +184,7 @@ class CollectConfig:
         options: dict[str, Any] = {}
         if self.start_yaw_offset:
             options["min_bearing_deg"] = float(self.start_yaw_offset)
-        if self.target_size != 0.5:
+        if self.target_size != TARGET_SIZE_M:
             options["target_size"] = float(self.target_size)
         return options
 

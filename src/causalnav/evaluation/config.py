@@ -116,16 +116,16 @@ class EvalConfig:
         if not self.intervention_s >= 0:
             raise ConfigError(f"intervention_s={self.intervention_s!r}; give seconds >= 0")
         if self.target_size is not None:
-            from causalnav.tasks.static import StaticConfig
+            from causalnav.sim.contract import check_marker_size
 
-            StaticConfig(target_size=self.target_size)  # out of range: ConfigError
+            check_marker_size(self.target_size, f"target size {self.target_size!r}", " (the paper's voxel: 1.0)")
 
     def task_options(self, task: str) -> dict[str, Any]:
         """The task options of ``task``'s cells (the target size of the static-target tasks)."""
         from causalnav.evaluation.interventions import STATIC_TASKS
-        from causalnav.tasks.static import StaticConfig
+        from causalnav.sim.contract import TARGET_SIZE_M
 
-        if self.target_size is None or task not in STATIC_TASKS or self.target_size == StaticConfig().target_size:
+        if self.target_size is None or task not in STATIC_TASKS or self.target_size == TARGET_SIZE_M:
             return {}  # the default cube: settings as before the option existed
         return {"target_size": float(self.target_size)}
 

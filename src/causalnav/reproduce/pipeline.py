@@ -110,7 +110,7 @@ class Plan:
                     common = {"cells": (cell.name,), "world": world, "protocol": protocol,
                               "trials": e.trials, "seed": self.preset.seed, "workers": e.workers,
                               "out": self.out / "evals", "ray_address": ray_address, "progress": False,
-                              "target_size": self.preset.data.target_size if self.preset.data.target_size != 0.5 else None}
+                              "target_size": self.preset.data.target_size}
                     configs.append(EvalConfig(pilots=pilots, video=e.video, **common))
                     if cell.task in STATIC_TASKS and cell.weather == "Clear-v0" and cell.task == "static":
                         configs += [EvalConfig(pilots=pilots, intervention=i, **common) for i in e.interventions]

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from causalnav.errors import ConfigError, DataError
+from causalnav.sim.contract import TARGET_SIZE_M
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -57,7 +58,7 @@ class DataStage:
     noise: float = 0.0
     noise_hold: float = 0.5
     start_yaw_offset: float = 0.0
-    target_size: float = 0.5
+    target_size: float = TARGET_SIZE_M
 
     def __post_init__(self) -> None:
         from causalnav.expert.shadow import NoiseConfig

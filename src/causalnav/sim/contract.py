@@ -6,7 +6,9 @@
   and the ``info`` entries :data:`INFO_KEYS`;
 - :class:`Frame`: one camera frame, RGB + metric depth (+ segmentation on request);
 - :func:`check_action`: the action contract, ``(vx, vy, vz m/s world, yaw rad)``;
-- :func:`check_image_size`: a square image side the cameras render.
+- :func:`check_image_size`: a square image side the cameras render;
+- :data:`TARGET_SIZE_M` and :func:`check_marker_size`: the markers' default edge and its range
+  (``env.set_marker_size``; tasks set the target's, ``collect --target-size``).
 """
 
 from __future__ import annotations
@@ -23,6 +25,23 @@ if TYPE_CHECKING:
 
 #: The control (and recording) rate of every causalnav env, Hz: one ``env.step`` is 50 ms.
 CONTROL_RATE_HZ = 20
+
+#: The default edge of the red target cube (and the hiking blazes), m; the paper's voxel is 1.0.
+TARGET_SIZE_M = 0.5
+#: The largest marker edge, m.
+MAX_MARKER_SIZE_M = 5.0
+
+
+def check_marker_size(edge: object, what: str, hint: str = "") -> float:
+    """``edge`` as a float when it is a marker edge in (0, :data:`MAX_MARKER_SIZE_M`] m, else
+    ``ConfigError``: ``"<what> must be in (0, 5] m<hint>"`` (``what`` names the value)."""
+    import math
+
+    if isinstance(edge, bool) or not (isinstance(edge, int | float) and math.isfinite(edge)
+                                       and 0.0 < edge <= MAX_MARKER_SIZE_M):
+        raise ConfigError(f"{what} must be in (0, {MAX_MARKER_SIZE_M:g}] m{hint}")
+    return float(edge)
+
 
 #: What ``info`` holds after ``reset`` and every ``step``: ``position`` (3,) world m,
 #: ``quaternion`` (4,) w x y z, ``velocity`` (3,) world m/s, ``yaw`` rad, ``collision`` bool,

@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 
 from causalnav.errors import ConfigError
+from causalnav.sim.contract import TARGET_SIZE_M, check_marker_size
 
 TARGET_GEOM = "target"
 #: Where hidden markers are parked (below the ground, outside any camera frustum).
@@ -33,8 +34,8 @@ class MarkerConfig:
     """
 
     n_blazes: int = 6
-    target_size: float = 0.5
-    blaze_size: float = 0.5
+    target_size: float = TARGET_SIZE_M
+    blaze_size: float = TARGET_SIZE_M
     target_rgba: tuple[float, float, float, float] = (0.9, 0.02, 0.02, 1.0)
     blaze_rgba: tuple[float, float, float, float] = (0.9, 0.02, 0.02, 1.0)
 
@@ -42,9 +43,7 @@ class MarkerConfig:
         if not isinstance(self.n_blazes, int) or not 0 <= self.n_blazes <= 64:
             raise ConfigError(f"MarkerConfig.n_blazes={self.n_blazes!r} must be an integer in [0, 64]")
         for name in ("target_size", "blaze_size"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and 0.0 < value <= 5.0):
-                raise ConfigError(f"MarkerConfig.{name}={value!r} must be in (0, 5] m")
+            check_marker_size(getattr(self, name), f"MarkerConfig.{name}={getattr(self, name)!r}")
 
     @property
     def count(self) -> int:
@@ -104,8 +103,7 @@ class Markers:
     def set_size(self, model: mujoco.MjModel, index: int, edge: float) -> None:
         """Make marker ``index`` a cube of ``edge`` m (what the camera draws and segments)."""
         i = self._check(index)
-        if not (isinstance(edge, int | float) and math.isfinite(edge) and 0.0 < edge <= 5.0):
-            raise ConfigError(f"marker size {edge!r} must be in (0, 5] m")
+        edge = check_marker_size(edge, f"marker size {edge!r}")
         gid = self.geom_ids[i]
         model.geom_size[gid] = edge / 2.0
         model.geom_rbound[gid] = math.sqrt(3.0) * edge / 2.0

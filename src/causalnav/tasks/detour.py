@@ -26,7 +26,13 @@ from causalnav.planning.planner import PlannerConfig, plan_path
 from causalnav.tasks.base import check_positive
 from causalnav.tasks.protocol import register_task
 from causalnav.tasks.rollout import NO_DETOUR_TARGET
-from causalnav.tasks.static import TARGET, StaticConfig, StaticTask, visible_free_targets
+from causalnav.tasks.static import (
+    TARGET,
+    StaticConfig,
+    StaticTask,
+    set_target_size,
+    visible_free_targets,
+)
 
 if TYPE_CHECKING:
     from causalnav.sim.contract import FlightEnv
@@ -214,7 +220,7 @@ class DetourTask(StaticTask):
         cfg: DetourConfig = self.config
         self.clearance = None
         self.target = None
-        env.set_marker_size(TARGET, cfg.target_size)
+        set_target_size(env, cfg)
         cand, _ = visible_free_targets(env, rng, cfg, self.placement_map)
         start = np.asarray(env.position, dtype=np.float64)
         targets = shifted_targets(start, cand, cfg.lateral_offsets)  # (N, K, 3)

@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 
 from causalnav.errors import ConfigError
 from causalnav.planning.voxel_map import MapConfig, VoxelMap
+from causalnav.sim.contract import check_marker_size
 from causalnav.tasks.base import (
     NavTask,
     camera_view,
@@ -47,7 +48,8 @@ class StaticConfig:
             horizontally (vertically: the map's inflation), so it rarely turns out occupied.
         near_fallback: when no candidate is found from ``distance[0]`` on (a wall close in
             front), candidates from this distance on are tried, m.
-        target_size: edge of the red cube, m (the paper's voxel: 1.0; ours by default 0.5). At
+        target_size: edge of the red cube, m (the paper's voxel: 1.0), set at each placement;
+            None (the default) leaves the env's own marker as it was built (0.5 m: ours). At
             64 px a 0.5 m cube 15 to 25 m away covers under 3 pixels at the start
             (``causalnav data target-pixels``); ``collect --target-size 1.0`` doubles its side.
         min_bearing_deg: the target lies at least this many degrees off the camera axis at the
@@ -64,7 +66,7 @@ class StaticConfig:
     clearance: int = 2
     near_fallback: float = 3.0
     min_bearing_deg: float = 0.0
-    target_size: float = 0.5
+    target_size: float | None = None
     map: MapConfig = field(default_factory=MapConfig)
 
     def __post_init__(self) -> None:
@@ -73,8 +75,8 @@ class StaticConfig:
         check_positive(self, "success_radius", "candidates", "near_fallback")
         if isinstance(self.clearance, bool) or not isinstance(self.clearance, int) or self.clearance < 0:
             raise ConfigError(f"{type(self).__name__}.clearance={self.clearance!r} must be an integer >= 0")
-        if not (isinstance(self.target_size, int | float) and 0.0 < self.target_size <= 5.0):
-            raise ConfigError(f"target size {self.target_size!r} must be in (0, 5] m (the paper's voxel: 1.0)")
+        if self.target_size is not None:
+            check_marker_size(self.target_size, f"target size {self.target_size!r}", " (the paper's voxel: 1.0)")
         largest = max_bearing_deg(self.frustum_margin)
         if not (isinstance(self.min_bearing_deg, int | float) and 0 <= self.min_bearing_deg < largest):
             raise ConfigError(
@@ -87,6 +89,12 @@ def max_bearing_deg(frustum_margin: float, hfov_deg: float = 90.0) -> float:
     """The largest bearing off the camera axis (deg) at which a target still projects inside
     the image less ``frustum_margin`` of its side on each edge (90 deg fov, margin 0.15: 35)."""
     return math.degrees(math.atan((1.0 - 2.0 * frustum_margin) * math.tan(math.radians(hfov_deg) / 2)))
+
+
+def set_target_size(env: FlightEnv, config: StaticConfig) -> None:
+    """Give the target cube the config's edge (None: leave the env's own)."""
+    if config.target_size is not None:
+        env.set_marker_size(TARGET, config.target_size)
 
 
 def visible_free_targets(
@@ -135,7 +143,7 @@ class StaticTask(NavTask):
         return int(hits[0]) if hits.size else None
 
     def place(self, env: FlightEnv, rng: np.random.Generator) -> None:
-        env.set_marker_size(TARGET, self.config.target_size)
+        set_target_size(env, self.config)
         cand, sight = visible_free_targets(env, rng, self.config, self.placement_map)
         pick = self.choose(env, cand, sight)
         if pick is None:

@@ -253,3 +253,17 @@ def test_a_larger_capture_is_reduced_to_the_requested_size() -> None:
 def free_start_in(env: CausalNavEnv, origin: np.ndarray) -> np.ndarray:
     env.reset(seed=0, options={"world_seed": 5})
     return free_start(env, origin, 3)
+
+
+def test_markers_keep_the_size_they_were_spawned_at(aligned: Any) -> None:
+    """AirSim-v0 does not rescale its marker objects: the size it spawned them at (its config's)
+    is accepted, another one is refused, and a static task without a size option flies there."""
+    env = gym.make("causalnav/AirSim-v0", image_size=SIZE, task="static", target_size=1.0, **aligned.kwargs)
+    try:
+        env.reset(seed=0)  # the static task leaves the target as spawned (1 m)
+        u = env.unwrapped
+        u.set_marker_size(0, 1.0)
+        with pytest.raises(ConfigError, match=r"spawned it at 1.0 m; a 0.5 m cube is not supported"):
+            u.set_marker_size(0, 0.5)
+    finally:
+        env.close()

@@ -9,6 +9,7 @@ from typing import Any
 from causalnav.errors import ConfigError, DataError, check_fields
 from causalnav.sim.airsim.client import DEFAULT_ADDRESS, parse_address
 from causalnav.sim.airsim.weather import WEATHER_MODES
+from causalnav.sim.contract import TARGET_SIZE_M
 
 #: Where hidden markers are parked, world m (as in the MuJoCo env: far below the ground).
 HIDDEN_POSITION = (0.0, 0.0, -1000.0)
@@ -107,8 +108,8 @@ class AirSimConfig:
     asset_size: float = 1.0
     marker_material: str | None = None
     n_blazes: int = 6
-    target_size: float = 0.5
-    blaze_size: float = 0.5
+    target_size: float = TARGET_SIZE_M
+    blaze_size: float = TARGET_SIZE_M
     segmentation_id: int = 2_700_000
 
     def __post_init__(self) -> None:

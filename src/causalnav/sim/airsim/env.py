@@ -279,13 +279,13 @@ class AirSimEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self.vehicle.changed()
 
     def set_marker_size(self, index: int, edge: float) -> None:
-        """Only the markers' own size (0.5 m): the Unreal marker assets are not rescaled here."""
-        from causalnav.sim.markers import MarkerConfig
-
-        default = MarkerConfig()
-        if edge != (default.target_size if index == 0 else default.blaze_size):
-            raise ConfigError(f"marker {index}: AirSim-v0 draws its markers at their asset's size; a "
-                              f"{edge} m cube is not supported there (use the MuJoCo worlds)")
+        """Only the size the markers were spawned at (``AirSimConfig.target_size`` and
+        ``blaze_size``): the Unreal marker objects are not rescaled here."""
+        spawned = self.config.target_size if index == 0 else self.config.blaze_size
+        if edge != spawned:
+            raise ConfigError(f"marker {index}: AirSim-v0 spawned it at {spawned} m; a {edge} m cube "
+                              "is not supported there (set AirSimConfig.target_size, or use the MuJoCo "
+                              "worlds)")
 
     def marker_positions(self) -> NDArray[np.float64]:
         """Positions (K, 3) in m of all markers, NaN rows for hidden ones."""
