@@ -35,7 +35,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from causalnav.dagger.config import DaggerConfig, dagger_seed
+from causalnav.dagger.config import RULE, DaggerConfig, dagger_seed
 from causalnav.errors import ConfigError, DataError
 from causalnav.files import write_atomic
 from causalnav.parallel import run_jobs
@@ -221,7 +221,7 @@ def fly_round(plan: Plan, k: int, learner: str) -> Path:
                 "world": plan.world, "env_id": plan.env_id, "image_size": plan.image_size,
                 "seed": c.seed, "episodes": c.episodes, "expert": plan.expert, "protocol": c.protocol,
                 "beta": c.beta_of(k), "hold_s": c.hold_s, "time_limit_s": c.time_limit_s,
-                "rule": plan.identity()["rule"],
+                "rule": RULE,
                 **({"task_options": plan.task_options} if plan.task_options else {})}
     writer = DatasetWriter(root, identity, requested_episodes=c.episodes, val_fraction=0.2,
                            split_seed=c.seed, test_fraction=0.0)
@@ -297,23 +297,13 @@ def dagger(config: DaggerConfig) -> Path:
 def _write_round_summary(plan: Plan, k: int, run: Path, seconds: dict[str, float]) -> None:
     """``round-<k>/summary.json``: the round's beta, run, flights and records (labelled, who
     flew), and how long its stages took (this process, last time they ran)."""
-    import numpy as np
-
+    from causalnav.data.info import expert_label_counts
     from causalnav.data.reader import open_dataset
-    from causalnav.data.schema import FLOWN_BY, FLOWN_BY_NAMES, LABELLED
 
     dataset = open_dataset(plan.round_dir(k) / "data")
-    flown: Counter[str] = Counter()
-    reasons: Counter[str] = Counter()
-    labelled = records = 0
-    for entry in dataset.entries:
-        who = dataset.read(entry.slot, FLOWN_BY)
-        flown.update({FLOWN_BY_NAMES[int(code)]: int(n) for code, n in zip(*np.unique(who, return_counts=True),
-                                                                             strict=True)})
-        labelled += int(dataset.read(entry.slot, LABELLED).sum())
-        records += entry.length
-        reasons[str(dataset.attrs(entry.slot).get("reason"))] += 1
+    counts = expert_label_counts(dataset) or {"labelled": 0, "flown_by": {}}
+    reasons = Counter(str(dataset.attrs(e.slot).get("reason")) for e in dataset.entries)
     summary = {"round": k, "beta": plan.config.beta_of(k), "run": str(run), "episodes": len(dataset.entries),
-               "records": records, "labelled": labelled, "flown_by": dict(flown),
-               "reasons": dict(reasons), "seconds": seconds}
+               "records": sum(e.length for e in dataset.entries), "labelled": counts["labelled"],
+               "flown_by": counts["flown_by"], "reasons": dict(reasons), "seconds": seconds}
     write_atomic(plan.round_dir(k) / "summary.json", json.dumps(summary, indent=1, sort_keys=True) + "\n")

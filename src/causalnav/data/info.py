@@ -88,12 +88,15 @@ def dataset_summary(path: str | os.PathLike[str], verify: Verify = "quick",
         stacked = np.concatenate(all_labels) if all_labels else np.zeros((0, 3), np.float32)
         summary["label_mean"] = stacked.mean(axis=0).tolist() if len(stacked) else None
         summary["label_abs_mean"] = np.abs(stacked).mean(axis=0).tolist() if len(stacked) else None
-        summary["expert_labels"] = _expert_labels(ds, entries)
+        summary["expert_labels"] = expert_label_counts(ds)
     return summary
 
 
-def _expert_labels(ds: Any, entries: list[Any]) -> dict[str, Any] | None:
-    with_labels = [e for e in entries if ds.has_expert_labels(e.slot)]
+def expert_label_counts(ds: Any) -> dict[str, Any] | None:
+    """Over the readable episodes of an opened dataset that carry expert labels: ``{episodes,
+    labelled, flown_by: {expert, learner, noise}, label_mean, label_abs_mean}`` (records);
+    None when none does (dataset format 1)."""
+    with_labels = [e for e in ds.entries if ds.has_expert_labels(e.slot)]
     if not with_labels:
         return None
     flown: Counter[str] = Counter()

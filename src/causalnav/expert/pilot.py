@@ -15,8 +15,8 @@ It reads the env's sensors (position, heading, lidar, camera intrinsics) and the
 Each step it also keeps what it *wants* to fly (:attr:`ExpertPilot.wanted`: the pure-pursuit
 velocity before the acceleration limit, None when it hovers or gives up): the expert label of
 the state (:mod:`causalnav.expert.shadow` runs it beside any other pilot as a labeller). Its
-acceleration limit works from the command executed at the previous step
-(:meth:`ExpertPilot.executed`; its own while it flies alone).
+acceleration limit works from the command the pilot in control chose at the previous step
+(:meth:`ExpertPilot.executed`; its own while it flies alone, injected noise left out).
 """
 
 from __future__ import annotations
@@ -284,9 +284,9 @@ class ExpertPilot:
         return np.array([vel[0], vel[1], vel[2], self._yaw(pos, vel)], dtype=np.float64), None
 
     def executed(self, action: np.ndarray) -> None:
-        """The command ``(4,)`` executed this step (another pilot's, or this one's plus noise):
-        the next step's acceleration limit works from it. Flying alone, the expert's own
-        command is the executed one and this changes nothing."""
+        """The command ``(4,)`` the pilot in control chose this step (another pilot's, or this
+        one's without the injected noise): the next step's acceleration limit works from it.
+        Flying alone, the expert's own command is the chosen one and this changes nothing."""
         self.last_command = np.asarray(action, dtype=np.float64)[:3].copy()
 
     def _yaw(self, pos: NDArray[np.float64], velocity: NDArray[np.float64]) -> float:

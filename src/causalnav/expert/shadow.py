@@ -42,8 +42,9 @@ if TYPE_CHECKING:
 
 __all__ = ["NoiseConfig", "ShadowedFlight", "StepLabel", "expert_label"]
 
-#: ``flown_by`` codes (the same as :mod:`causalnav.data.schema`'s).
+#: ``flown_by`` codes and their names (the same as :mod:`causalnav.data.schema`'s).
 EXPERT, LEARNER, NOISE = 0, 1, 2
+WHO = ("expert", "learner", "noise")
 #: Seed streams of an episode's own generators (beside the env's and the task's).
 MIX_STREAM, NOISE_STREAM = 71, 72
 #: Wanted velocities slower than this (m/s) carry no direction: unlabelled.
@@ -138,7 +139,7 @@ class ShadowedFlight:
         self.seed = int(seed)
         self.name = "expert" if learner is None else f"{learner.name}+expert"
         self.last: StepLabel | None = None
-        self.counts = {"expert": 0, "learner": 0, "noise": 0, "unlabelled": 0}
+        self.counts = dict.fromkeys((*WHO, "unlabelled"), 0)
 
     @property
     def cfg(self) -> ExpertConfig:
@@ -208,6 +209,6 @@ class ShadowedFlight:
             action[:3] += self.noise_at(step)
             who = NOISE
         self.last = StepLabel(label, labelled, who)
-        self.counts[("expert", "learner", "noise")[who]] += 1
+        self.counts[WHO[who]] += 1
         self.counts["unlabelled"] += int(not labelled)
         return action
