@@ -12,6 +12,7 @@ import torch
 
 from causalnav.errors import ConfigError, DataError
 from causalnav.evaluation import EvalConfig, evaluate, make_pilot, read_records, trial_seeds
+from causalnav.evaluation.cells import PAPER_CELLS, PAPER_SUCCESS
 from causalnav.evaluation.config import EVAL_SEED_OFFSET, EVAL_WORLD_OFFSET
 from causalnav.evaluation.table import build_closed_loop_table
 from causalnav.pilots import PROTOCOL_FREE, ProtocolMismatchWarning, TaskMismatchWarning
@@ -103,7 +104,8 @@ def test_table_reads_back_what_evaluate_wrote(baselines: Path, tmp_path: Path) -
         records = read_records(cell(baselines, pilot, protocol))
         entry = table.entries[(protocol, "forest", "static-clear", pilot)]
         assert entry.n == 7 and entry.successes == sum(r["success"] for r in records.values())
-    md, csv_path, png = table.write(tmp_path / "tables")
+    md, paper, csv_path, png = table.write(tmp_path / "tables")
+    assert paper.read_text().count("| Pilot | static-clear |") == 2  # one table per protocol
     text = md.read_text()
     assert "Protocol `free`" in text and "Protocol `paper`" in text and "Straight at target" in text
     assert len(csv_path.read_text().splitlines()) == 1 + 4 and png.stat().st_size > 10_000
@@ -194,6 +196,21 @@ def test_cli_evaluate_and_table(tmp_path: Path) -> None:
     assert result.exit_code == 0, result.output
     result = runner.invoke(app, ["table", "closed-loop", str(tmp_path)])
     assert result.exit_code == 0 and (tmp_path / "closed_loop.md").is_file()
+    # the paper's layout reads back the same records: ten cell columns, its families as rows
+    records = read_records(cell(tmp_path, "straight"))
+    expected = build_closed_loop_table(tmp_path).entries[("paper", "forest", "static-clear", "straight")]
+    assert expected.n == 2 and expected.successes == sum(r["success"] for r in records.values())
+    result = runner.invoke(app, ["table", "closed-loop", str(tmp_path), "--layout", "paper"], env={"COLUMNS": "400"})
+    assert result.exit_code == 0, result.output
+    assert "static-clear" in result.output and "hiking-clear" in result.output and "ODE-RNN" in result.output
+    lines = (tmp_path / "closed_loop_paper.md").read_text().splitlines()
+    header = next(line for line in lines if line.startswith("| Pilot"))
+    assert header.strip("| ").split(" | ") == ["Pilot", *PAPER_CELLS] and len(PAPER_CELLS) == 10
+    straight = next(line for line in lines if line.startswith("| Straight")).strip("| ").split(" | ")
+    assert straight[1] == expected.text() and straight[2:] == ["-"] * 9
+    ncp = next(line for line in lines if line.startswith("| NCP")).strip("| ").split(" | ")
+    assert ncp[1:] == [f"- ({PAPER_SUCCESS['ncp'][c]}%)" for c in PAPER_CELLS]
+    assert runner.invoke(app, ["table", "closed-loop", str(tmp_path), "--layout", "wide"]).exit_code != 0
     bad = runner.invoke(app, ["evaluate", "--pilot", "pilotless", "--out", str(tmp_path)])
     assert bad.exit_code != 0
     shutil.rmtree(tmp_path)

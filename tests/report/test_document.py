@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from causalnav.report.document import FIGURES, Report, demote, table
+from causalnav.report.document import FIGURES, Report, body, demote, headings, table
 
 REPORT_SRC = Path(__file__).resolve().parents[2] / "src" / "causalnav" / "report"
 
@@ -18,6 +18,15 @@ def test_demote_moves_every_heading_down_and_leaves_the_text() -> None:
     text = "# Title\n\nsome # not a heading\n## Part\n"
     assert demote(text) == "## Title\n\nsome # not a heading\n### Part\n"
     assert demote(text, 2).splitlines()[0] == "### Title"
+
+
+def test_a_stage_text_inside_a_section_says_what_it_is_about() -> None:
+    text = "# Attention on the target\n\nscores\n## Table 1\n```\n# not a heading\n```\n"
+    assert body(text).startswith("\nscores") and headings(text) == ["Attention on the target", "Table 1"]
+    twice = demote(text, 2, context="data a") + demote(text, 2, context="data b")
+    assert headings(twice) == ["Attention on the target — data a", "Table 1 — data a",
+                               "Attention on the target — data b", "Table 1 — data b"]
+    assert twice.splitlines()[0] == "### Attention on the target — data a"
 
 
 def test_table_is_a_markdown_table() -> None:
@@ -37,11 +46,12 @@ def test_html_embeds_every_figure_so_the_one_file_travels(tmp_path: Path) -> Non
     plt.close(fig)
     report = Report(tmp_path / "report")
     report.add("# Title")
-    report.figure(png, "a curve")
+    report.figure(png, "a curve", css_class="glance")
     assert (tmp_path / "report" / FIGURES / "curve.png").read_bytes() == png.read_bytes()
     assert f"![a curve]({FIGURES}/curve.png)" in report.markdown()
     page = report.html("t")
-    assert base64.b64encode(png.read_bytes()).decode() in page
+    assert base64.b64encode(png.read_bytes()).decode() + '" class="glance"' in page
+    assert "glance" not in report.markdown()  # the class lives in the HTML only
     assert "<h1>Title</h1>" in page and "<title>t</title>" in page
 
 

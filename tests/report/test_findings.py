@@ -11,6 +11,7 @@ from causalnav.report.findings import (
     NO_DATA,
     SUPPORTS,
     Estimate,
+    Finding,
     compare,
     rate_difference,
     rate_verdict,
@@ -69,3 +70,19 @@ def test_offline_finding_follows_the_validation_tables_verdicts() -> None:
     one = validation_findings([row("ncp", "can't tell (1 seed)", seeds=1)])
     assert one.verdict == CANNOT_TELL and "one seed" in one.evidence[0]
     assert validation_findings([]).verdict == NO_DATA
+
+
+def test_a_verdict_says_in_how_many_cells_it_holds_and_folds_its_evidence() -> None:
+    finding = Finding("NCPs beat the other models", NO_DATA, evidence=["cell a", "cell b", "cell c"],
+                      votes=[SUPPORTS, SUPPORTS, CANNOT_TELL, NO_DATA])
+    finding.judge()
+    assert finding.verdict == CANNOT_TELL
+    assert finding.reason() == "supported in 2 of 3 cells, cannot tell apart in 1"
+    finding.votes.append(CONTRADICTS)
+    finding.judge()
+    assert finding.verdict == CONTRADICTS and finding.reason().endswith("contradicted in 1, cannot tell apart in 1")
+    assert Finding("x", SUPPORTS, votes=[SUPPORTS], unit="runs").reason() == "supported in 1 of 1 run"
+    assert Finding("x", NO_DATA, evidence=["no fog cell was flown"]).reason() == "no fog cell was flown"
+    text = finding.markdown()
+    assert text.startswith("<details") and text.rstrip().endswith("</details>")
+    assert "<summary><b>NCPs beat the other models</b>: <b>contradicts</b>" in text and "- cell b" in text

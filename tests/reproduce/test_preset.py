@@ -27,7 +27,7 @@ def test_paper_preset_has_the_papers_sizes() -> None:
 
 
 def test_bad_presets_name_what_is_wrong(tmp_path: Path) -> None:
-    with pytest.raises(ConfigError, match=r"unknown preset 'huge'.*smoke, quick, paper"):
+    with pytest.raises(ConfigError, match=r"unknown preset 'huge'.*smoke, quick, table4, paper"):
         load_preset("huge")
     text = load_preset("smoke").to_toml()
     bad = tmp_path / "bad.toml"
@@ -100,3 +100,23 @@ def test_the_dagger_stage_flies_every_free_protocol_run_on_the_cells_of_its_task
         assert all(cell.startswith("static") for cell in c.eval_cells)
     with pytest.raises(ConfigError, match=r"\[dagger\] beta = 2"):
         DaggerStage(beta=2)
+
+
+def test_the_table4_preset_flies_every_cell_of_table4_for_every_family_under_both_protocols(tmp_path: Path) -> None:
+    import warnings
+
+    from causalnav.evaluation.cells import PAPER_CELLS
+
+    preset = load_preset("table4")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        configs = Plan.of(preset, tmp_path).evaluations()
+    flown = {(c.protocol, cell) for c in configs for cell in c.cells}
+    assert flown == {(p, cell) for p in ("paper", "free") for cell in PAPER_CELLS}
+    families = ("cnn", "lstm", "odernn", "ctgru", "ncp")
+    for config in configs:
+        runs = [p for p in config.pilots if "/runs/" in p]
+        assert sorted(Path(r).parent.name for r in runs) == sorted(families) and config.trials >= 30
+        assert {"expert", "straight", "forward"} <= set(config.pilots)
+        task = config.cells[0].split("-")[0]  # occlusion cells are flown by the static runs
+        assert all(f"/{'static' if task == 'occlusion' else task}-forest/" in r for r in runs)

@@ -7,7 +7,9 @@ that a rerun reuses all of it, and that the report renders in a real browser.
 
 from __future__ import annotations
 
+import html
 import json
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -84,6 +86,27 @@ def test_a_rerun_reuses_everything(smoke: Result) -> None:
     assert again.report is not None and again.report.is_file()
 
 
+#: Measures the rendered page in the browser and leaves the result on <body data-probe="...">.
+PROBE = """<script>
+window.addEventListener('load', () => {
+  const rect = el => { const r = el.getBoundingClientRect(); return [r.top, r.bottom]; };
+  const glance = [...document.querySelectorAll('h2')].find(h => h.textContent.trim() === 'At a glance');
+  let table = glance && glance.nextElementSibling;
+  while (table && table.tagName !== 'TABLE') table = table.nextElementSibling;
+  const img = document.querySelector('img.glance');
+  document.body.setAttribute('data-probe', JSON.stringify({
+    height: window.innerHeight, table: table ? rect(table) : null, figure: img ? rect(img) : null,
+    loaded: !!img && img.complete && img.naturalHeight > 0,
+    verdicts: table ? table.querySelectorAll('tbody tr').length : 0,
+    headings: [...document.querySelectorAll('h1,h2,h3,h4,h5,h6')].map(h => h.textContent.trim()),
+    details: document.querySelectorAll('details').length,
+    open: [...document.querySelectorAll('details')].filter(d => d.open).length,
+    paper: [...document.querySelectorAll('table')].filter(t => [...t.querySelectorAll('th')]
+      .some(th => th.textContent.trim() === 'hiking-clear')).map(t => t.querySelectorAll('thead th').length)}));
+});
+</script>"""
+
+
 def test_the_report_renders_in_chromium(smoke: Result, tmp_path: Path) -> None:
     import imageio.v3 as iio
 
@@ -102,6 +125,23 @@ def test_the_report_renders_in_chromium(smoke: Result, tmp_path: Path) -> None:
     assert pixels.shape[0] >= 2000
     assert pixels.std() > 20  # text, tables and figures, not a blank page
     assert (np.abs(np.diff(pixels, axis=0)).sum(-1) > 30).mean() > 0.01  # many edges: rendered content
+
+    # the answer at a glance: in a 1280 x 960 window the first screen holds the verdict table and
+    # the chart; the evidence is folded; every heading is unique; Table 4 has its ten cell columns
+    probed = tmp_path / "probed.html"
+    probed.write_text(smoke.report.read_text().replace("</body>", PROBE + "</body>"))  # type: ignore[union-attr]
+    dom = subprocess.run([*flags, "--window-size=1280,960", "--virtual-time-budget=5000", "--dump-dom",
+                          probed.as_uri()], capture_output=True, text=True, timeout=120).stdout
+    found = re.search(r'data-probe="([^"]*)"', dom)
+    assert found, dom[-2000:]
+    probe = json.loads(html.unescape(found.group(1)))
+    assert probe["table"] and probe["figure"] and probe["loaded"]
+    assert 0 < probe["table"][0] < probe["table"][1] <= probe["figure"][0] < probe["figure"][1] <= probe["height"]
+    claims = probe["verdicts"]
+    assert claims >= 4 and probe["details"] == claims and probe["open"] == 0
+    headings = probe["headings"]
+    assert len(headings) > 20 and len(set(headings)) == len(headings), [h for h in headings if headings.count(h) > 1]
+    assert probe["paper"] == [11, 11]  # Pilot + ten cells, one table per protocol
 
 
 def test_a_failing_stage_stops_the_run_and_keeps_what_finished(smoke: Result, monkeypatch: pytest.MonkeyPatch,

@@ -57,15 +57,20 @@ def register(app: typer.Typer) -> None:
     def closed_loop_command(
         evals: Annotated[Path, typer.Argument(help="Evaluation folder written by causalnav evaluate.")] = Path("evals"),
         out: Annotated[Path | None, typer.Option("--out", "-o", help="Folder for closed_loop.md/.csv/.png (default: EVALS).")] = None,
+        layout: Annotated[str, typer.Option(help="cells: the cells flown; paper: the paper's Table 4, its ten "
+                                            "cells as columns, its five families and the baselines as rows.")] = "cells",
     ) -> None:
         """Success per pilot x cell with 95% Wilson intervals, beside the paper's Table 4."""
         from rich.console import Console
 
-        from causalnav.evaluation.table import build_closed_loop_table
+        from causalnav.errors import ConfigError
+        from causalnav.evaluation.table import LAYOUTS, build_closed_loop_table
 
+        if layout not in LAYOUTS:
+            raise ConfigError(f"--layout {layout!r}: give one of {', '.join(LAYOUTS)}")
         table = build_closed_loop_table(evals)
         console = Console()
-        for rich_table in table.rich_tables():
+        for rich_table in table.rich_tables(layout):
             console.print(rich_table)
         written = table.write(out if out is not None else evals)
         console.print("wrote " + ", ".join(str(p) for p in written))

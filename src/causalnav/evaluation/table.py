@@ -27,6 +27,8 @@ PILOT_ORDER = ("expert", "straight", "forward", "cnn", "lstm", "odernn", "ctgru"
 TITLES = {"expert": "Expert (ceiling)", "straight": "Straight at target (blind)",
           "forward": "Forward (ignores image)", "cnn": "CNN", "lstm": "LSTM", "odernn": "ODE-RNN",
           "ctgru": "CT-GRU", "ncp": "NCP", "cfc": "CfC", "wired-cfc": "Wired CfC"}
+#: ``cells``: the cells flown (any task); ``paper``: the paper's Table 4, its ten cells as columns.
+LAYOUTS = ("cells", "paper")
 CSV_COLUMNS = ("protocol", "world", "cell", "row", "pilots", "n", "successes", "success",
                "low", "high", "paper", "paper_n", "partial")
 
@@ -80,14 +82,27 @@ class ClosedLoopTable:
         found = {r for p, w, _, r in self.entries if (p, w) == (protocol, world)}
         return [r for r in PILOT_ORDER if r in found] + sorted(found - set(PILOT_ORDER))
 
-    def grid(self, protocol: str, world: str) -> tuple[list[str], list[list[str]]]:
-        """Header and rows of one protocol x world table (``ours (paper)`` for the models)."""
-        cells = self.cells(protocol, world)
+    def paper_rows(self, protocol: str, world: str) -> list[str]:
+        """The paper's five families (flown or not), any other model flown, then the baselines."""
+        found = self.rows(protocol, world)
+        models = [r for r in (*PAPER_SUCCESS, *found) if r not in BASELINES]
+        return list(dict.fromkeys(models)) + [r for r in found if r in BASELINES]
+
+    def grid(self, protocol: str, world: str, layout: str = "cells") -> tuple[list[str], list[list[str]]]:
+        """Header and rows of one protocol x world table (``ours (paper)`` for the models).
+
+        ``layout="cells"``: the cells flown, the pilots that flew them. ``layout="paper"``: the
+        paper's Table 4, always its ten cells in its order (``-`` where we flew nothing) and
+        rows for its five families beside the baselines."""
+        if layout not in LAYOUTS:
+            raise ValueError(f"unknown layout {layout!r}; known: {', '.join(LAYOUTS)}")
+        cells = list(PAPER_CELLS) if layout == "paper" else self.cells(protocol, world)
         header = ["Pilot", *cells]
         body = []
-        for row in self.rows(protocol, world):
+        for row in self.paper_rows(protocol, world) if layout == "paper" else self.rows(protocol, world):
             seeds = {len(e.pilots) for (p, w, _, r), e in self.entries.items() if (p, w, r) == (protocol, world, row)}
-            title = TITLES.get(row, row) + (f" ({max(seeds)} seeds)" if row not in BASELINES and max(seeds) > 1 else "")
+            many = row not in BASELINES and max(seeds, default=1) > 1
+            title = TITLES.get(row, row) + (f" ({max(seeds)} seeds)" if many else "")
             line = [title]
             for cell in cells:
                 entry = self.entries.get((protocol, world, cell, row))
@@ -97,16 +112,25 @@ class ClosedLoopTable:
             body.append(line)
         return header, body
 
-    def markdown(self) -> str:
+    def paper_markdown(self) -> str:
+        """The paper's Table 4 layout: per protocol (and world), its five families and the
+        baselines as rows, its ten cells as columns, ours with the interval and the paper's beside."""
+        parts = ["# Closed-loop success in the layout of the paper's Table 4", "", LEGEND]
+        for protocol, world in self.groups():
+            flown = sum(1 for c in PAPER_CELLS if any((protocol, world, c, r) in self.entries
+                                                     for r in self.rows(protocol, world)))
+            header, body = self.grid(protocol, world, layout="paper")
+            parts += ["", f"## Protocol `{protocol}`, {world}: {flown} of the paper's {len(PAPER_CELLS)} cells flown",
+                      "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+            parts += ["| " + " | ".join(row) + " |" for row in body]
+        return "\n".join(parts) + "\n"
+
+    def markdown(self, layout: str = "cells") -> str:
+        """The tables as Markdown; ``layout="paper"``: :meth:`paper_markdown`."""
+        if layout == "paper":
+            return self.paper_markdown()
         parts = ["# Closed-loop success (paper Table 4)", "",
-                 "Success in percent with the 95% Wilson interval and n (trials, seeds pooled); the "
-                 f"paper's number (n={PAPER_N}) in parentheses. `*`: fewer trials than asked so far. "
-                 "`†`: the clear-weather flights of a pilot that never reads the image (the weather "
-                 "only changes the frames, so its flights are the same in every weather); the "
-                 "expert and straight fly the same under both protocols and are flown once. "
-                 "Expert: the ceiling; straight: flies at the target's true position (needs no "
-                 "vision); forward: the heading frame's forward direction (what a network that "
-                 "ignores its image does)."]
+LEGEND]
         for protocol, world in self.groups():
             header, body = self.grid(protocol, world)
             parts += ["", f"## Protocol `{protocol}`, {world}", "",
@@ -139,12 +163,12 @@ class ClosedLoopTable:
                         "paper_n": "" if paper is None else PAPER_N, "partial": e.partial})
         return out
 
-    def rich_tables(self) -> list[Any]:
+    def rich_tables(self, layout: str = "cells") -> list[Any]:
         from rich.table import Table
 
         tables = []
         for protocol, world in self.groups():
-            header, body = self.grid(protocol, world)
+            header, body = self.grid(protocol, world, layout)
             table = Table(title=f"closed-loop success, protocol {protocol}, {world}")
             for col in header:
                 table.add_column(col)
@@ -153,8 +177,10 @@ class ClosedLoopTable:
             tables.append(table)
         return tables
 
-    def figure(self, path: Path) -> Path:
-        """Bars with 95% intervals per cell, one panel per protocol x world (PNG)."""
+    def draw(self, panel_height: float = 3.2, width: float = 12.0) -> Any:
+        """The success chart as a matplotlib Figure: bars with 95% intervals per cell, one panel
+        per protocol x world, every pilot in the same colour everywhere (hatched: the
+        baselines); one legend for all panels above them, outside every axes, so it covers no bar."""
         import matplotlib
 
         matplotlib.use("Agg")
@@ -162,10 +188,11 @@ class ClosedLoopTable:
         import numpy as np
 
         groups = self.groups()
-        fig, axes = plt.subplots(len(groups), 1, figsize=(12, 3.6 * len(groups)), squeeze=False)
+        fig, axes = plt.subplots(len(groups), 1, figsize=(width, panel_height * len(groups) + 0.6), squeeze=False)
+        handles: dict[str, Any] = {}
         for ax, (protocol, world) in zip(axes[:, 0], groups, strict=True):
             cells, rows = self.cells(protocol, world), self.rows(protocol, world)
-            width = 0.8 / max(1, len(rows))
+            width_bar = 0.8 / max(1, len(rows))
             for i, row in enumerate(rows):
                 x, y, lo, hi = [], [], [], []
                 for j, cell in enumerate(cells):
@@ -173,36 +200,60 @@ class ClosedLoopTable:
                     if e is None:
                         continue
                     a, b = e.interval
-                    x.append(j + (i - (len(rows) - 1) / 2) * width)
+                    x.append(j + (i - (len(rows) - 1) / 2) * width_bar)
                     y.append(100 * e.rate)
                     lo.append(max(0.0, 100 * (e.rate - a)))
                     hi.append(max(0.0, 100 * (b - e.rate)))
-                ax.bar(x, y, width * 0.9, yerr=[lo, hi], capsize=2, label=TITLES.get(row, row),
-                       color=_color(row), hatch="//" if row in BASELINES else None,
-                       alpha=0.6 if row in BASELINES else 0.9)
-            ax.set_xticks(np.arange(len(cells)), cells, rotation=20, ha="right")
+                bars = ax.bar(x, y, width_bar * 0.9, yerr=[lo, hi], capsize=2, label=TITLES.get(row, row),
+                              color=_color(row), hatch="//" if row in BASELINES else None,
+                              alpha=0.6 if row in BASELINES else 0.9, error_kw={"linewidth": 0.8})
+                ax.scatter(x, y, marker="_", s=60, color=_color(row), zorder=3)  # a 0% bar is seen too
+                handles.setdefault(TITLES.get(row, row), bars)
+            ax.set_xticks(np.arange(len(cells)), cells, rotation=20, ha="right", fontsize=8)
+            ax.set_xlim(-0.6, len(cells) - 0.4)
             ax.set_ylim(0, 105)
             ax.set_ylabel("success %")
-            ax.set_title(f"protocol {protocol}, {world} (bars: 95% Wilson intervals)")
-            ax.legend(fontsize=7, ncol=min(5, len(rows)))
-        fig.tight_layout()
+            ax.set_title(f"protocol {protocol}, {world}", fontsize=10)
+        fig.legend(list(handles.values()), list(handles), loc="upper center", ncol=min(8, len(handles)),
+                   fontsize=8, frameon=False, bbox_to_anchor=(0.5, 1.0))
+        fig.tight_layout(rect=(0, 0, 1, 1 - 0.45 / fig.get_figheight()))
+        return fig
+
+    def figure(self, path: Path) -> Path:
+        """:meth:`draw`, saved as a PNG at ``path``."""
+        import matplotlib.pyplot as plt
+
+        fig = self.draw()
         path.parent.mkdir(parents=True, exist_ok=True)
         fig.savefig(path, dpi=110)
         plt.close(fig)
         return path
 
-    def write(self, out: Path) -> tuple[Path, Path, Path]:
-        """``closed_loop.md``, ``closed_loop.csv`` and ``closed_loop.png`` in ``out``."""
+    def write(self, out: Path) -> tuple[Path, Path, Path, Path]:
+        """``closed_loop.md``, ``closed_loop_paper.md`` (the paper's layout), ``closed_loop.csv``
+        and ``closed_loop.png`` in ``out``."""
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
         md = out / "closed_loop.md"
         md.write_text(self.markdown())
+        paper = out / "closed_loop_paper.md"
+        paper.write_text(self.paper_markdown())
         path = out / "closed_loop.csv"
         with path.open("w", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=CSV_COLUMNS)
             writer.writeheader()
             writer.writerows(self.csv_rows())
-        return md, path, self.figure(out / "closed_loop.png")
+        return md, paper, path, self.figure(out / "closed_loop.png")
+
+
+LEGEND = ("Success in percent with the 95% Wilson interval and n (trials, seeds pooled); the "
+          f"paper's number (n={PAPER_N}) in parentheses. `*`: fewer trials than asked so far. "
+          "`†`: the clear-weather flights of a pilot that never reads the image (the weather "
+          "only changes the frames, so its flights are the same in every weather); the "
+          "expert and straight fly the same under both protocols and are flown once. "
+          "Expert: the ceiling; straight: flies at the target's true position (needs no "
+          "vision); forward: the heading frame's forward direction (what a network that "
+          "ignores its image does).")
 
 
 def _color(row: str) -> Any:

@@ -71,15 +71,14 @@ def build_report(results: Path, seconds: dict[str, float] | None = None,
     name = re.search(r'^name = "([^"]+)"', preset_text, flags=re.M)
     title = f"causalnav reproduction: preset {name.group(1) if name else '?'}"
     report.add(f"# {title}\n\nCausal navigation by continuous-time neural networks (Vorbach et al., "
-               "NeurIPS 2021), reproduced on causalnav's embedded MuJoCo simulator. Written "
-               f"{time.strftime('%Y-%m-%d %H:%M')} from the folders under `{results}`; every number "
-               "below comes from them, and every finding is computed from those numbers.")
+               f"NeurIPS 2021), reproduced on causalnav's MuJoCo simulator; written "
+               f"{time.strftime('%Y-%m-%d %H:%M')} by the code from the folders under `{results}`.")
     findings = sections.findings(results)
-    summary = table(["claim of the paper", "our results"], [[f.claim, f"**{f.verdict}**"] for f in findings])
-    report.add("## Findings\n\nWritten by the code from the tables below: two success rates are told "
-               "apart only when the 95% interval of their difference excludes 0 (Newcombe's, from the "
-               "Wilson intervals), two attention scores only when their 95% intervals do not overlap."
-               "\n\n" + summary + "\n\n" + "\n\n".join(f.markdown() for f in findings))
+    sections.glance(report, results, findings)
+    report.add("## Findings: the evidence for each verdict\n\nTwo success rates are told apart only "
+               "when the 95% interval of their difference excludes 0 (Newcombe's, from the Wilson "
+               "intervals), two attention scores only when their 95% intervals do not overlap. Open "
+               "a claim to see its evidence.\n\n" + "\n\n".join(f.markdown() for f in findings))
     report.add("## Setup\n\n```toml\n" + preset_text.strip() + "\n```")
     report.add("**Versions**\n\n" + table(["package", "version"], [[k, v] for k, v in _versions().items()]))
     report.add("**Machine**\n\n" + table(["", ""], [[k, v] for k, v in _machine().items()]))

@@ -41,16 +41,41 @@ class Estimate:
 
 @dataclass
 class Finding:
-    """One claim, our verdict, and the evidence (sentences with numbers)."""
+    """One claim, our verdict, and the evidence (sentences with numbers).
+
+    ``votes`` are the verdicts of the units the claim was judged in one by one (``unit``: cells,
+    runs, datasets); :meth:`reason` counts them in one line, and :meth:`judge` combines them
+    into ``verdict``."""
 
     claim: str
     verdict: str
     evidence: list[str] = field(default_factory=list)
+    votes: list[str] = field(default_factory=list)
+    unit: str = "cells"
+
+    def judge(self) -> None:
+        """``verdict`` from the votes (:func:`combine`)."""
+        self.verdict = combine(self.votes)
+
+    def reason(self) -> str:
+        """One line: in how many units the verdict holds, e.g. "supported in 2 of 10 cells,
+        cannot tell apart in 8"."""
+        judged = [v for v in self.votes if v != NO_DATA]
+        if not judged:
+            return self.evidence[0] if self.evidence else "nothing was measured that bears on it"
+        words = {SUPPORTS: "supported", CONTRADICTS: "contradicted", CANNOT_TELL: "cannot tell apart"}
+        counts = [(words[v], judged.count(v)) for v in (SUPPORTS, CONTRADICTS, CANNOT_TELL) if v in judged]
+        first, n = counts[0]
+        unit = self.unit if len(judged) > 1 else self.unit.removesuffix("s")
+        return ", ".join([f"{first} in {n} of {len(judged)} {unit}"] + [f"{w} in {k}" for w, k in counts[1:]])
 
     def markdown(self) -> str:
-        lines = [f"**{self.claim}** — our results: **{self.verdict}**.", ""]
+        """The claim, its verdict and reason, and the evidence folded away (an HTML
+        ``<details>`` element; Markdown viewers that do not fold show it as a list)."""
+        lines = [f"<details markdown=\"1\"><summary><b>{self.claim}</b>: <b>{self.verdict}</b> "
+                 f"({self.reason()}; {len(self.evidence)} lines of evidence)</summary>", ""]
         lines += [f"- {e}" for e in self.evidence]
-        return "\n".join(lines)
+        return "\n".join([*lines, "", "</details>"])
 
 
 def rate_difference(a: Estimate, b: Estimate) -> tuple[float, float]:
@@ -117,10 +142,9 @@ def closed_loop_findings(table: Any, model: str = "ncp") -> list[Finding]:
     fog and rain. One verdict per claim over every protocol x world x cell (interventions apart)."""
     from causalnav.evaluation.table import TITLES
 
-    beat, use, robust = Finding(f"{TITLES.get(model, model)}s beat the other models in closed loop", NO_DATA), \
-        Finding(USE_CLAIM, NO_DATA), \
-        Finding(f"{TITLES.get(model, model)}s stay ahead of the other models under fog and rain", NO_DATA)
-    verdicts: dict[str, list[str]] = {"beat": [], "use": [], "robust": []}
+    beat = Finding(f"{TITLES.get(model, model)}s beat the other models in closed loop", NO_DATA)
+    use = Finding(USE_CLAIM, NO_DATA, unit="model x cell pairs")
+    robust = Finding(f"{TITLES.get(model, model)}s stay ahead of the other models under fog and rain", NO_DATA)
     for protocol, world in table.groups():
         for cell in table.cells(protocol, world):
             if "+" in cell:
@@ -133,20 +157,20 @@ def closed_loop_findings(table: Any, model: str = "ncp") -> list[Finding]:
             if model in models and len(models) > 1:
                 others = [m for r, m in models.items() if r != model]
                 v = compare(models[model], others, rates=True)
-                verdicts["beat"].append(v)
+                beat.votes.append(v)
                 beat.evidence.append(f"{where}: {v}: " + "; ".join(m.text() for m in models.values())
                                      + "; " + "; ".join(difference_text(models[model], o) for o in others))
                 if any(a in cell for a in ADVERSE):
-                    verdicts["robust"].append(v)
+                    robust.votes.append(v)
                     robust.evidence.append(f"{where}: {v}")
             if "forward" in entries and models:
                 fwd = _estimate(entries["forward"], "forward")
                 for m in models.values():
                     v = rate_verdict(m, fwd)
-                    verdicts["use"].append(v)
+                    use.votes.append(v)
                     use.evidence.append(f"{where}: {m.text()} vs {fwd.text()}, {difference_text(m, fwd)}: {v}")
-    beat.verdict, use.verdict, robust.verdict = (combine(verdicts["beat"]), combine(verdicts["use"]),
-                                                 combine(verdicts["robust"]))
+    for finding in (beat, use, robust):
+        finding.judge()
     if not robust.evidence:
         robust.evidence.append("no fog or rain cell with two or more models was flown")
     return [beat, use, robust]
@@ -155,9 +179,8 @@ def closed_loop_findings(table: Any, model: str = "ncp") -> list[Finding]:
 def recovery_findings(use: Finding, folders: Sequence[tuple[str, Sequence[Any]]]) -> None:
     """Judge "the trained networks use their images" also on DAgger's rounds: in each DAgger
     folder (``(name, rows)`` of :func:`causalnav.dagger.dagger_rows`) and cell, the last round
-    against ``forward`` flown on the same evaluation seeds. Adds evidence and recombines the
-    verdict of ``use`` in place."""
-    verdicts = [] if use.verdict == NO_DATA else [use.verdict]
+    against ``forward`` flown on the same evaluation seeds. Adds evidence and votes to ``use``
+    and judges it again, in place."""
     for name, rows in folders:
         for cell in sorted({r.cell for r in rows}):
             rounds = [r for r in rows if r.cell == cell and r.round is not None]
@@ -168,10 +191,10 @@ def recovery_findings(use: Finding, folders: Sequence[tuple[str, Sequence[Any]]]
             est = Estimate(f"{name} {last.name}", last.rate, *last.interval, last.n)
             fwd = Estimate("forward", forward[0].rate, *forward[0].interval, forward[0].n)
             v = rate_verdict(est, fwd)
-            verdicts.append(v)
+            use.votes.append(v)
             use.evidence.append(f"learning to recover, {cell}: {est.text()} vs {fwd.text()}, "
                                 f"{difference_text(est, fwd)}: {v}")
-    use.verdict = combine(verdicts)
+    use.judge()
 
 
 def attention_findings(rows: Sequence[dict[str, Any]], model: str = "ncp") -> Finding:
@@ -181,8 +204,8 @@ def attention_findings(rows: Sequence[dict[str, Any]], model: str = "ncp") -> Fi
     ``rows``: dicts with ``family`` (the model name), ``label`` (the run), ``group`` (the
     dataset and weather the scores share), ``mean``, ``low``, ``high``, ``n``; several seeds of
     one family are judged one by one."""
-    finding = Finding("NCPs attend to the target (more saliency on it than the other models)", NO_DATA)
-    verdicts = []
+    finding = Finding("NCPs attend to the target (more saliency on it than the other models)", NO_DATA,
+                      unit="dataset x weather groups")
     for group in sorted({r["group"] for r in rows}):
         every = [(r["family"], Estimate(r["label"], float(r["mean"]), float(r["low"]), float(r["high"]), int(r["n"])))
                  for r in rows if r["group"] == group]
@@ -198,11 +221,11 @@ def attention_findings(rows: Sequence[dict[str, Any]], model: str = "ncp") -> Fi
                 finding.evidence.append(f"{group}: {best.text(percent=False)} is {learned} its untrained "
                                         f"twin {twin.text(percent=False)}")
             v = compare(best, others)
-            verdicts.append(v)
+            finding.votes.append(v)
             above = "is" if best.low > 1.0 else "is not"
             finding.evidence.append(f"{group}: {v}: " + "; ".join(e.text(percent=False) for _, e in here)
                                     + f"; {best.label} {above} clearly above a uniform map (1.0)")
-    finding.verdict = combine(verdicts)
+    finding.judge()
     return finding
 
 
@@ -215,14 +238,14 @@ def validation_findings(rows: Sequence[dict[str, Any]]) -> Finding:
     x model of the validation table: ``model``, ``where``, ``beats`` (its "beats constant?"
     verdict, which weighs Δ against the spread over seeds), ``split``, ``loss`` and
     ``reference`` (the losses on that split), ``delta`` and ``spread`` (Δ's mean and std), ``seeds``."""
-    finding = Finding("Offline, the trained models beat the best constant direction", NO_DATA)
-    verdicts = []
+    finding = Finding("Offline, the trained models beat the best constant direction", NO_DATA,
+                      unit="model x dataset rows")
     for r in rows:
         v = TABLE_VERDICTS.get(str(r["beats"]), CANNOT_TELL if r["beats"] not in ("", "-") else NO_DATA)
-        verdicts.append(v)
+        finding.votes.append(v)
         finding.evidence.append(
             f"{r.get('where', '')} {r['model']} ({r['split']}, {r['seeds']} seed(s)): loss {float(r['loss']):.3f} vs "
             f"reference constant {float(r['reference']):.3f}, Δ {float(r['delta']):+.4f} ± {float(r['spread']):.4f}: "
             f"{v}" + (" (one seed: no spread to judge by)" if str(r["seeds"]) == "1" else ""))
-    finding.verdict = combine(verdicts)
+    finding.judge()
     return finding

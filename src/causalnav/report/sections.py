@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from causalnav.report.document import Report, demote
+from causalnav.report.document import Report, body, demote
 from causalnav.report.findings import (
     NO_DATA,
     USE_CLAIM,
@@ -32,10 +32,6 @@ def _preset(results: Path) -> dict[str, Any]:
 
 def _rel(path: Path, report: Report) -> str:
     return os.path.relpath(path, report.root)
-
-
-def _demote(text: str) -> str:
-    return demote(text, 2)
 
 
 def worlds(report: Report, results: Path) -> None:
@@ -91,8 +87,9 @@ def validation(report: Report, results: Path) -> None:
                "predicted direction on held-out windows (-1 is perfect), beside the best constant "
                "direction fitted on the training split and the paper's numbers.")
     for md in sorted((results / "tables").glob("yaw-*/validation.md")):
-        report.add(f"### Data recorded with `--yaw {md.parent.name.removeprefix('yaw-')}`\n\n"
-                   + _demote(md.read_text()))
+        rule = md.parent.name.removeprefix("yaw-")
+        report.add(f"### Data recorded with `--yaw {rule}`\n\n"
+                   + demote(md.read_text(), 3, context=f"`--yaw {rule}` data"))
     _curves(report, results)
 
 
@@ -106,18 +103,37 @@ def _closed_loop_table(results: Path) -> Any:
         return None
 
 
+CLOSED_LOOP_FIGURE = "closed-loop.png"
+
+
+def glance(report: Report, results: Path, found: list[Finding]) -> None:
+    """The report's first screen: every claim's verdict with a one-line reason, and the chart of
+    success per model per cell beside the baselines (the evidence follows further down)."""
+    from causalnav.report.document import table as markdown_table
+
+    rows = [[f.claim, f"**{f.verdict}**", f.reason()] for f in found]
+    report.add("## At a glance\n\n" + (markdown_table(["claim of the paper", "our results", "why"], rows)
+                                        if rows else "Nothing was measured yet."))
+    closed = _closed_loop_table(results)
+    if closed is not None:
+        path = closed.figure(report.figures / CLOSED_LOOP_FIGURE)
+        report.figure(path, "closed-loop success per cell with 95% Wilson intervals, every model beside "
+                      "the baselines (hatched); the tables are in the closed-loop section", css_class="glance")
+
+
 def closed_loop(report: Report, results: Path) -> None:
-    """The closed-loop tables (both protocols, with the baselines), the chart and the videos."""
+    """The closed-loop tables (both protocols, with the baselines) in the paper's layout and per
+    cell flown, and the videos (the chart is on the first screen, :func:`glance`)."""
     table = _closed_loop_table(results)
     report.add("## Closed loop (the paper's Table 4)\n\nProtocol `paper`: the yaw faces the target "
                "from the simulator (the authors' oracle); `free`: nothing from the simulator enters "
-               "the command, the heading follows the commanded direction.")
+               "the command, the heading follows the commanded direction. The chart is at the top.")
     if table is None:
         report.add("No closed-loop evaluation was found.")
         return
-    report.add(_demote(table.markdown().split("\n", 1)[1]))
-    path = table.figure(report.figures / "closed-loop.png")
-    report.figure(path, "success per cell with 95% Wilson intervals (hatched: the baselines)")
+    report.add("### Side by side with the paper's Table 4\n\n"
+               + demote(body(table.paper_markdown()), 2, context="paper layout"))
+    report.add("### Every cell flown\n\n" + demote(body(table.markdown()), 2, context="every cell flown"))
     videos = sorted((results / "evals").rglob("videos/*.mp4"))
     if videos:
         links = [f"- [{v.parent.parent.relative_to(results / 'evals')}/{v.name}]({_rel(v, report)})" for v in videos]
@@ -174,7 +190,7 @@ def analysis(report: Report, results: Path) -> None:
                "(a uniform map), higher = looks at the target. Mean over frames with the target in "
                "view, 95% bootstrap interval, n frames.")
     for md in sorted(root.glob("attention/**/attention.md")):
-        report.add(_demote(md.read_text()))
+        report.add(f"#### Data {md.parent.name}\n\n" + demote(body(md.read_text()), 4))
     for png in sorted(root.glob("attention/**/*.png")):
         report.figure(png, f"attention scores per frame, {png.parent.name}", name=f"attention-{png.parent.name}-{png.name}")
     report.add("### Causal coefficients (Proposition 1)\n\nA = dF/dx at I = 0 (how neurons drive each "
@@ -232,7 +248,7 @@ def findings(results: Path) -> list[Finding]:
     if dagger:
         use = next((f for f in out if f.claim == USE_CLAIM), None)
         if use is None:
-            use = Finding(USE_CLAIM, NO_DATA)
+            use = Finding(USE_CLAIM, NO_DATA, unit="model x cell pairs")
             out.append(use)
         recovery_findings(use, dagger)
     attention = _attention_rows(results)
