@@ -86,6 +86,27 @@ def target_pixels_command(
         f"{p} @ {d:.1f}" for p, d in zip(result.first.tolist(), result.first_distance.tolist(), strict=True)))
 
 
+@data_app.command("probe")
+def probe_command(
+    path: Annotated[Path, typer.Argument(help="Dataset folder (with a target: static, chase, ...).")],
+    out: Annotated[Path | None, typer.Option("--out", "-o", help="Folder for probe.md and probe.json (default: print only).")] = None,
+    epochs: Annotated[int, typer.Option(help="Epochs of each head over the train split's frames.")] = 15,
+    max_frames: Annotated[int | None, typer.Option(help="At most this many frames per split, evenly spaced (default: all).")] = None,
+    seed: Annotated[int, typer.Option(help="Torch seed of the heads and the batch order.")] = 0,
+) -> None:
+    """Can the conv head read the target from the frames? A fresh head per quantity (the
+    target's bearing and elevation, the expert label's angles) trained on the train split,
+    scored on the validation split beside the best constant."""
+    from causalnav.analysis.probe import ProbeConfig, markdown, probe, write_probe
+    from causalnav.data.reader import open_dataset
+
+    config = ProbeConfig(epochs=epochs, max_frames=max_frames, seed=seed)
+    rows = probe(open_dataset(path), config)
+    typer.echo(markdown(rows, str(path), config))
+    if out is not None:
+        typer.echo("wrote " + ", ".join(str(p) for p in write_probe(rows, out, str(path), config)))
+
+
 def register(app: typer.Typer) -> None:
     """Add this module's commands to the top-level app."""
     app.add_typer(data_app, name="data")
