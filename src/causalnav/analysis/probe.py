@@ -35,19 +35,23 @@ if TYPE_CHECKING:
 __all__ = ["ProbeConfig", "ProbeRow", "probe", "probe_quantities", "write_probe"]
 
 QUANTITIES = ("target bearing", "target elevation", "label lateral", "label vertical")
+#: the quantities whose sign a left-right mirror image flips
+LATERAL = ("target bearing", "label lateral")
 
 
 @dataclass(frozen=True)
 class ProbeConfig:
     """Settings of :func:`probe`: ``epochs`` over the train frames in batches of ``batch_size``
     (Adam, ``lr``), torch seeded with ``seed``; at most ``max_frames`` frames per split (evenly
-    spaced; None: all)."""
+    spaced; None: all); ``flip``: the train split doubled by its mirror images."""
 
     epochs: int = 15
     batch_size: int = 64
     lr: float = 1e-3
     seed: int = 0
     max_frames: int | None = None
+    #: also train on every frame mirrored left-right, its lateral angles negated
+    flip: bool = False
 
     def __post_init__(self) -> None:
         if self.epochs < 1 or self.batch_size < 1 or not self.lr > 0:
@@ -140,6 +144,9 @@ def probe(dataset: Dataset, config: ProbeConfig | None = None) -> list[ProbeRow]
         y_train = torch.from_numpy(train_values[quantity][ok_train].astype(np.float32))[:, None]
         y_val = val_values[quantity][ok_val]
         xt, xv = x_train[torch.from_numpy(ok_train)], x_val[torch.from_numpy(ok_val)]
+        if config.flip:  # (N, 3, H, W): mirror the width
+            xt = torch.cat([xt, xt.flip(-1)])
+            y_train = torch.cat([y_train, -y_train if quantity in LATERAL else y_train])
         if len(y_train) < 2 or len(y_val) < 2:
             continue
         torch.manual_seed(config.seed)
@@ -178,7 +185,8 @@ def markdown(rows: list[ProbeRow], source: str, config: ProbeConfig) -> str:
     """The probe's table with its legend."""
     lines = ["# Can the conv head read the target? (privileged probe)", "",
              f"Dataset `{source}`; a fresh conv head + readout per quantity, {config.epochs} epochs "
-             f"on the train split's frames with the target in view, scored on the validation "
+             f"on the train split's frames with the target in view{' and their mirror images' if config.flip else ''}, "
+             "scored on the validation "
              f"split (seed {config.seed}). Median |error| in degrees beside the constant's (the train "
              "median); R^2 on train against validation tells reading from memorising.", "",
              "| quantity | train frames | val frames | R^2 train | R^2 val | corr val | median error val | constant | reads it? |",

@@ -93,6 +93,7 @@ def probe_command(
     epochs: Annotated[int, typer.Option(help="Epochs of each head over the train split's frames.")] = 15,
     max_frames: Annotated[int | None, typer.Option(help="At most this many frames per split, evenly spaced (default: all).")] = None,
     seed: Annotated[int, typer.Option(help="Torch seed of the heads and the batch order.")] = 0,
+    flip: Annotated[bool, typer.Option(help="Also train on the mirror images (lateral angles negated).")] = False,
 ) -> None:
     """Can the conv head read the target from the frames? A fresh head per quantity (the
     target's bearing and elevation, the expert label's angles) trained on the train split,
@@ -100,7 +101,7 @@ def probe_command(
     from causalnav.analysis.probe import ProbeConfig, markdown, probe, write_probe
     from causalnav.data.reader import open_dataset
 
-    config = ProbeConfig(epochs=epochs, max_frames=max_frames, seed=seed)
+    config = ProbeConfig(epochs=epochs, max_frames=max_frames, seed=seed, flip=flip)
     rows = probe(open_dataset(path), config)
     typer.echo(markdown(rows, str(path), config))
     if out is not None:
