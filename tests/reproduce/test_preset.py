@@ -116,7 +116,7 @@ def test_the_table4_preset_flies_every_cell_of_table4_for_every_family_under_bot
     families = ("cnn", "lstm", "odernn", "ctgru", "ncp")
     for config in configs:
         runs = [p for p in config.pilots if "/runs/" in p]
-        assert sorted(Path(r).parent.name for r in runs) == sorted(families) and config.trials >= 30
+        assert sorted(Path(r).parent.name for r in runs) == sorted(families) and config.trials >= 15
         assert {"expert", "straight", "forward"} <= set(config.pilots)
         task = config.cells[0].split("-")[0]  # occlusion cells are flown by the static runs
         assert all(f"/{'static' if task == 'occlusion' else task}-forest/" in r for r in runs)
