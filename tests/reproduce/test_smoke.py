@@ -148,14 +148,22 @@ def test_a_failing_stage_stops_the_run_and_keeps_what_finished(smoke: Result, mo
                                                                 tmp_path: Path) -> None:
     import causalnav.reproduce.stages as stages
 
+    seen: list[dict] = []
+
     def broken(plan: object, view: object) -> None:
+        # what a run killed here (SIGKILL: no finally runs) would leave on disk
+        seen.append(json.loads((smoke.out / "timings.json").read_text()))
         raise RuntimeError("analysis exploded")
 
     monkeypatch.setattr(stages, "stage_analysis", broken)
     runs = len(json.loads((smoke.out / "timings.json").read_text())["runs"])
     with pytest.raises(RuntimeError, match="analysis exploded"):
         reproduce(load_preset("smoke"), smoke.out, progress=False)
+    (during,) = seen
+    assert len(during["runs"]) == runs + 1 and during["runs"][-1]["finished"] is None
+    assert set(during["runs"][-1]["seconds"]) == {"collect", "train", "validation", "evaluate", "dagger"}
     timings = json.loads((smoke.out / "timings.json").read_text())
     assert len(timings["runs"]) == runs + 1 and "analysis" in timings["runs"][-1]["seconds"]
+    assert timings["runs"][-1]["finished"] and timings["total_seconds"]["analysis"] >= timings["runs"][-1]["seconds"]["analysis"]
     assert all((smoke.out / "runs" / "yaw-target" / "static-forest" / m / "seed0" / "best.ckpt").is_file()
                for m in ("ncp", "cnn"))

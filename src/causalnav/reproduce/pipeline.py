@@ -199,33 +199,40 @@ def check_out(out: Path, preset: Preset) -> None:
     stored.write_text(text)
 
 
-@contextmanager
-def _timed(name: str, seconds: dict[str, float]) -> Iterator[None]:
-    start = time.perf_counter()
-    try:
-        yield
-    finally:
-        seconds[name] = seconds.get(name, 0.0) + time.perf_counter() - start
+class _Timings:
+    """This run's seconds per stage in ``timings.json``: its entry is written when the run starts
+    and again after every stage, so a run that is killed (not only one whose stage fails) keeps
+    the time of every stage it finished."""
 
+    def __init__(self, out: Path) -> None:
+        self.path = out / TIMINGS_FILE
+        self.stored = json.loads(self.path.read_text()) if self.path.is_file() else {"runs": []}
+        self.before = dict(self.stored.get("total_seconds", {}))
+        self.seconds: dict[str, float] = {}
+        self.stored["runs"].append({"seconds": self.seconds, "finished": None})
 
-def _stored_totals(out: Path, seconds: dict[str, float]) -> dict[str, float]:
-    """Seconds per stage over every earlier run into ``out`` plus ``seconds``."""
-    path = out / TIMINGS_FILE
-    total = dict(json.loads(path.read_text()).get("total_seconds", {})) if path.is_file() else {}
-    for k, v in seconds.items():
-        total[k] = total.get(k, 0.0) + v
-    return total
+    def totals(self) -> dict[str, float]:
+        """Seconds per stage over every earlier run into the folder plus this one."""
+        total = dict(self.before)
+        for k, v in self.seconds.items():
+            total[k] = total.get(k, 0.0) + v
+        return total
 
+    def save(self, finished: bool = False) -> dict[str, float]:
+        if finished:
+            self.stored["runs"][-1]["finished"] = time.strftime("%Y-%m-%dT%H:%M:%S")
+        self.stored["total_seconds"] = self.totals()
+        write_atomic(self.path, json.dumps(self.stored, indent=1) + "\n")
+        return self.stored["total_seconds"]
 
-def _record_timings(out: Path, seconds: dict[str, float]) -> dict[str, float]:
-    """Append this run's seconds to ``timings.json``; return the totals."""
-    path = out / TIMINGS_FILE
-    stored = json.loads(path.read_text()) if path.is_file() else {"runs": []}
-    total = _stored_totals(out, seconds)
-    stored["runs"].append({"seconds": seconds, "finished": time.strftime("%Y-%m-%dT%H:%M:%S")})
-    stored["total_seconds"] = total
-    write_atomic(path, json.dumps(stored, indent=1) + "\n")
-    return total
+    @contextmanager
+    def stage(self, name: str) -> Iterator[None]:
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - start
+            self.save()
 
 
 # ------------------------------------------------------------------------------------ stages
@@ -365,7 +372,8 @@ def reproduce(preset: Preset, out: Path, *, ray_address: str | None = None, devi
     out = Path(out)
     check_out(out, preset)
     plan = Plan.of(preset, out)
-    seconds: dict[str, float] = {}
+    timings = _Timings(out)
+    seconds = timings.seconds
     report = None
     # Lightning's per-run notices (accelerators, tips, checkpoint restores) would scroll the live
     # view away; warnings still show
@@ -377,22 +385,22 @@ def reproduce(preset: Preset, out: Path, *, ray_address: str | None = None, devi
         q.setLevel(logging.WARNING)
     try:
         with LiveView(progress) as view:
-            with _timed("collect", seconds):
+            with timings.stage("collect"):
                 stage_collect(plan, view, ray_address)
-            with _timed("train", seconds):
+            with timings.stage("train"):
                 stage_train(plan, view, devices, strategy)
-            with _timed("validation", seconds):
+            with timings.stage("validation"):
                 stage_validation(plan, view)
-            with _timed("evaluate", seconds):
+            with timings.stage("evaluate"):
                 stage_evaluate(plan, view, ray_address)
-            with _timed("dagger", seconds):  # 0 s when the preset has no [dagger] rounds
+            with timings.stage("dagger"):  # 0 s when the preset has no [dagger] rounds
                 stage_dagger(plan, view, ray_address)
-            with _timed("analysis", seconds):
+            with timings.stage("analysis"):
                 stage_analysis(plan, view)
-            with _timed("report", seconds):
-                report = stage_report(plan, view, dict(seconds), _stored_totals(out, seconds))
+            with timings.stage("report"):
+                report = stage_report(plan, view, dict(seconds), timings.totals())
     finally:
         for q, lv in zip(quiet, levels, strict=True):
             q.setLevel(lv)
-        total = _record_timings(out, seconds)  # also when a stage failed: what it took stays known
+        total = timings.save(finished=True)  # also when a stage failed: what it took stays known
     return Result(out, report, seconds, total)
