@@ -42,7 +42,7 @@ def test_the_probe_scores_each_quantity_against_the_constant_and_reproduces(real
     for r in rows:
         assert r.train_frames <= 48 and r.val_frames <= 48 and r.val_frames > 0
         assert np.isfinite([r.train_r2, r.val_r2, r.val_corr, r.val_median_error_deg]).all()
-        assert r.constant_median_error_deg >= 0 and r.reads_it == (r.val_median_error_deg < r.constant_median_error_deg)
+        assert r.constant_median_error_deg >= 0 and r.reads_it == (r.val_r2 > 0 and r.val_median_error_deg < r.constant_median_error_deg)
     assert probe(ds, config) == rows  # seeded: the same heads, the same scores
     mirrored = probe(ds, ProbeConfig(epochs=1, max_frames=48, seed=3, flip=True))
     assert [m.train_frames for m in mirrored] == [2 * r.train_frames for r in rows]

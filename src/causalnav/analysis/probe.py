@@ -77,8 +77,9 @@ class ProbeRow:
 
     @property
     def reads_it(self) -> bool:
-        """Whether the head reads it on held-out frames: its median error is below the constant's."""
-        return self.val_median_error_deg < self.constant_median_error_deg
+        """Whether the head reads it on held-out frames: it explains some of their variance
+        (R^2 > 0) and its median error is below the constant's."""
+        return self.val_r2 > 0 and self.val_median_error_deg < self.constant_median_error_deg
 
 
 def _yaw(quaternion: NDArray[np.float64]) -> NDArray[np.float64]:
