@@ -16,10 +16,12 @@ import pytest
 import torch
 
 from causalnav.data.windows import WindowDataset
+from causalnav.errors import ConfigError
 from causalnav.models import MODEL_NAMES
 from causalnav.models.inputs import frames_to_input
 from causalnav.training import TrainConfig, cosine_terms, load_policy, load_run, train
 from causalnav.training.checkpoints import read_checkpoint
+from causalnav.training.module import flip_windows
 
 LOSS_COLUMNS = ("epoch", "train_loss", "val_loss", "train_windows", "val_windows")
 
@@ -263,3 +265,47 @@ def test_explicit_ltc_constraints_hold_after_every_optimiser_step(
         loss.backward()
         opt.step()
     assert min(float(getattr(policy.cell, n).detach().min()) for n in ("w", "sensory_w", "cm", "gleak")) < 0
+
+
+# -- augmentation: augment=("flip",) mirrors half the training windows, lateral labels negated
+
+def test_flip_mirrors_the_chosen_windows_and_their_lateral_labels() -> None:
+    images = torch.rand(3, 4, 3, 8, 8)
+    labels = torch.rand(3, 4, 3)
+    which = torch.tensor([True, False, True])
+    flipped, mirrored = flip_windows(images, labels, which)
+    assert torch.equal(flipped[0, :, :, :, 0], images[0, :, :, :, 7])  # column 0 <- column 7
+    assert torch.equal(flipped[1], images[1]) and torch.equal(mirrored[1], labels[1])
+    assert torch.equal(mirrored[2, :, 1], -labels[2, :, 1]) and torch.equal(mirrored[2, :, ::2], labels[2, :, ::2])
+    twice = flip_windows(*flip_windows(images, labels, which), which)
+    assert torch.equal(twice[0], images) and torch.equal(twice[1], labels)
+
+
+def test_bad_augmentations_are_named(small_config: Callable[..., TrainConfig]) -> None:
+    with pytest.raises(ConfigError, match=r"augment=\['rotate'\].*flip"):
+        small_config(augment=("rotate",))
+    with pytest.raises(ConfigError, match="at most once"):
+        small_config(augment=("flip", "flip"))
+
+
+def test_flip_trains_reproducibly_and_resumes_to_the_same_weights(
+    small_config: Callable[..., TrainConfig], tmp_path: Path
+) -> None:
+    """The blob data's image column encodes the lateral motion (left blob: moving left), so the
+    mirror with negated labels is still true data and the run still learns."""
+    whole = train(small_config(augment=("flip",), out=str(tmp_path / "a")))
+    again = train(small_config(augment=("flip",), out=str(tmp_path / "b")))
+    assert_same_training_state(whole, again)
+    plain = train(small_config(out=str(tmp_path / "plain")))
+    a = torch.load(whole / "last.ckpt", weights_only=False)["state_dict"]
+    b = torch.load(plain / "last.ckpt", weights_only=False)["state_dict"]
+    assert any(not torch.equal(a[k], b[k]) for k in a)  # the flips changed what was trained
+    assert json.loads((whole / "config.json").read_text())["train"]["augment"] == ["flip"]
+    with pytest.raises(RuntimeError, match="simulated crash"):
+        train(small_config(augment=("flip",), out=str(tmp_path / "crash")), callbacks=[Interrupt(at=1)])
+    resumed = train(small_config(augment=("flip",), out=str(tmp_path / "crash")))
+    assert_same_training_state(whole, resumed)
+    with pytest.raises(ConfigError, match="augment"):  # the flipped run is not a plain one's
+        train(small_config(out=str(tmp_path / "crash"), epochs=3))
+    summary = json.loads((whole / "summary.json").read_text())
+    assert summary["best_val_loss"] < summary["untrained_val_loss"]

@@ -66,6 +66,7 @@ def register(app: typer.Typer) -> None:
         label: Annotated[str, typer.Option(help="Training labels: displacement (the paper's: the flown motion) or expert (the expert's label of each state; datasets collected since format 2).")] = "displacement",
         extra_data: Annotated[list[Path] | None, typer.Option("--extra-data", help="Another dataset whose every episode trains too (e.g. a DAgger round); repeatable. Validation and test stay on --data.")] = None,
         init_from: Annotated[Path | None, typer.Option(help="Warm start: begin from this run's best weights (same model and image size).")] = None,
+        augment: Annotated[list[str] | None, typer.Option(help="Training augmentation, repeatable: flip (half the windows mirrored left-right, their labels' lateral part negated).")] = None,
     ) -> None:
         """Train a model on a dataset with the paper's protocol; rerun to resume."""
         from rich.console import Console
@@ -84,6 +85,7 @@ def register(app: typer.Typer) -> None:
                 threads=threads, in_memory=in_memory, progress_bar=progress, label=label,
                 extra_data=tuple(str(p) for p in extra_data or ()),
                 init_from=None if init_from is None else str(init_from),
+                augment=tuple(augment or ()),
             )
             for m in (model or ["ncp"])
             for s in (seed or [0])

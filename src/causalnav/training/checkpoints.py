@@ -27,6 +27,10 @@ def check_resume(meta: dict[str, Any], expected: dict[str, Any], ckpt: Path) -> 
         stored_key["val_stride"] = meta["train_config"].get("window")
     if "label" in expected["resume_key"] and "label" not in meta["train_config"]:
         stored_key["label"] = "displacement"  # runs made before expert labels existed
+    if "augment" in expected["resume_key"] and "augment" not in meta["train_config"]:
+        stored_key["augment"] = ()  # runs made before augmentations existed
+    if isinstance(stored_key.get("augment"), list):
+        stored_key["augment"] = tuple(stored_key["augment"])  # JSON keeps tuples as lists
     checks = [
         ("model", meta.get("model"), expected["model"]),
         ("image size", meta.get("image_size"), expected["image_size"]),

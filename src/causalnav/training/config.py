@@ -21,6 +21,8 @@ from causalnav.errors import ConfigError, check_fields
 MAX_EPOCHS = 30
 #: Accepted values of ``TrainConfig.device`` (Lightning accelerator names).
 DEVICES = ("auto", "cpu", "gpu", "cuda", "mps")
+#: Training-time augmentations (:attr:`TrainConfig.augment`).
+AUGMENTATIONS = ("flip",)
 #: Accepted values of ``TrainConfig.strategy``: ``"auto"`` (one process per device; DDP when
 #: ``devices > 1``) or ``"ddp"`` (DistributedDataParallel; Lightning re-runs the command once per
 #: extra device, and on CPU the processes talk over the gloo backend).
@@ -91,6 +93,10 @@ class TrainConfig:
             split (DAgger's rounds); validation and test stay on ``data``'s held-out episodes.
         init_from: a run folder (or checkpoint) whose best weights start the training (warm
             start; the same model and image size); ``None``: fresh weights from ``seed``.
+        augment: training-time augmentations, of :data:`AUGMENTATIONS`: ``"flip"`` mirrors
+            half the training windows left-right (every frame of a window alike) and negates
+            their labels' lateral component; drawn from ``(seed, epoch)``, so a resumed run
+            draws the same. Validation and test windows are never changed.
     """
 
     model: str = "ncp"
@@ -122,6 +128,7 @@ class TrainConfig:
     label: str = "displacement"
     extra_data: tuple[str, ...] = ()
     init_from: str | None = None
+    augment: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "data", str(self.data))
@@ -131,6 +138,11 @@ class TrainConfig:
         object.__setattr__(self, "extra_data", tuple(str(p) for p in self.extra_data))
         if self.init_from is not None:
             object.__setattr__(self, "init_from", str(self.init_from))
+        object.__setattr__(self, "augment", tuple(self.augment))
+        unknown = [a for a in self.augment if a not in AUGMENTATIONS]
+        if unknown or len(set(self.augment)) != len(self.augment):
+            raise ConfigError(f"augment={list(self.augment)!r}: give each of {', '.join(AUGMENTATIONS)} "
+                              "at most once")
         from causalnav.data.windows import check_label_kind
 
         check_label_kind(self.label)

@@ -38,6 +38,17 @@ UNTRAINED_EPOCH = -1
 #: Sub-stream ids of the per-epoch seeds.
 DROPOUT_STREAM = 1
 SHUFFLE_STREAM = 2
+AUGMENT_STREAM = 3
+
+
+def flip_windows(images: torch.Tensor, labels: torch.Tensor, which: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Mirror the windows ``which`` (bool ``(B,)``) left-right: ``images (B, T, 3, H, W)``
+    flipped along W, ``labels (B, T, 3)`` (heading frame: x forward, y left, z up) with y negated."""
+    mask = which.to(images.device)
+    images = torch.where(mask[:, None, None, None, None], images.flip(-1), images)
+    sign = torch.tensor([1.0, -1.0, 1.0], dtype=labels.dtype, device=labels.device)
+    labels = torch.where(mask[:, None, None], labels * sign, labels)
+    return images, labels
 
 
 def epoch_seed(seed: int, epoch: int, stream: int, rank: int = 0) -> int:
@@ -77,6 +88,8 @@ class PolicyModule(pl.LightningModule):
             "constant": torch.tensor(constant, dtype=torch.float32),
             "straight": torch.tensor(STRAIGHT_AHEAD, dtype=torch.float32),
         }
+        self._augment_generator = torch.Generator().manual_seed(
+            epoch_seed(config.seed, 0, AUGMENT_STREAM))  # re-seeded at every epoch's start
         self._reset_train_totals()
         self._reset_val_totals()
         self._epoch_start = time.perf_counter()
@@ -96,6 +109,10 @@ class PolicyModule(pl.LightningModule):
         return cosine_terms(directions.float(), labels.float())
 
     def training_step(self, batch: tuple[torch.Tensor, torch.Tensor], batch_idx: int) -> torch.Tensor:
+        if "flip" in self.config.augment:
+            images, labels = batch
+            which = torch.rand(images.shape[0], generator=self._augment_generator) < 0.5
+            batch = flip_windows(images, labels, which)
         total, count = self._terms(batch)
         loss = total / count.clamp_min(1.0)
         if not torch.isfinite(loss):
@@ -170,6 +187,8 @@ class PolicyModule(pl.LightningModule):
         # processes draw different masks): an interrupted run resumes identically.
         rank = self.trainer.global_rank if self.trainer.world_size > 1 else 0
         torch.manual_seed(epoch_seed(self.config.seed, self.current_epoch, DROPOUT_STREAM, rank))
+        self._augment_generator = torch.Generator().manual_seed(
+            epoch_seed(self.config.seed, self.current_epoch, AUGMENT_STREAM, rank))
         self._reset_train_totals()
         self._epoch_start = time.perf_counter()
 
