@@ -12,6 +12,7 @@ import pytest
 from causalnav.analysis.attention_eval import (
     PAPER_WEATHERS,
     AttentionConfig,
+    NoTargetFramesError,
     attention_on_target,
     sample_frames,
 )
@@ -114,7 +115,7 @@ def test_attention_refuses_bad_input(ncp_run: Path, real_dataset: Path, tmp_path
     # 2 episodes: no test split; the error says which splits there are
     with pytest.raises(DataError, match=r"no episode in the 'test' split \(it holds train 1, val 1\)"):
         run()
-    with pytest.raises(DataError, match="shows the target"):
+    with pytest.raises(NoTargetFramesError, match="shows the target"):  # a DataError the pipeline skips
         run(split="all", min_pixels=10_000)
     other = write_synthetic_dataset(tmp_path / "big", episodes=2, length=20, image_size=64)
     with pytest.raises(ConfigError, match=r"takes 32x32 frames but .* holds 64x64 frames"):

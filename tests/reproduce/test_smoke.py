@@ -167,3 +167,20 @@ def test_a_failing_stage_stops_the_run_and_keeps_what_finished(smoke: Result, mo
     assert timings["runs"][-1]["finished"] and timings["total_seconds"]["analysis"] >= timings["runs"][-1]["seconds"]["analysis"]
     assert all((smoke.out / "runs" / "yaw-target" / "static-forest" / m / "seed0" / "best.ckpt").is_file()
                for m in ("ncp", "cnn"))
+
+
+def test_a_dataset_without_frames_to_score_is_skipped_and_said(smoke: Result, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Attention needs frames that show the target (>= 4 px); a dataset with none (the hiking
+    markers at 64 px) is skipped with its reason, which the report shows, and the run finishes."""
+    import causalnav.analysis.attention_eval as attention_eval
+
+    def nothing_to_score(config: object) -> None:
+        raise attention_eval.NoTargetFramesError("none of the sampled frames shows the target")
+
+    folder = smoke.out / "analysis" / "attention" / "static-forest-yaw-velocity"
+    shutil.rmtree(folder)
+    monkeypatch.setattr(attention_eval, "attention_on_target", nothing_to_score)
+    again = reproduce(load_preset("smoke"), smoke.out, progress=False)
+    assert (folder / attention_eval.SKIPPED_FILE).read_text().startswith("Skipped: none of the sampled")
+    report = (again.out / "report" / "report.md").read_text()
+    assert "#### Data static-forest-yaw-velocity\n\nSkipped: none of the sampled frames" in report

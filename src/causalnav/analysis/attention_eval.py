@@ -64,6 +64,15 @@ ATTENTION_STREAM = 0xA77E
 REPRODUCTION_TOLERANCE = 2.0
 
 
+class NoTargetFramesError(DataError):
+    """No sampled frame shows the target large enough to score attention on it."""
+
+
+#: What a pipeline writes in an attention folder instead of the scores when the dataset has no
+#: frame to score (the reason inside); the report shows it, and a rerun does not try again.
+SKIPPED_FILE = "skipped.md"
+
+
 @dataclass(frozen=True)
 class AttentionConfig:
     """Settings of :func:`attention_on_target`.
@@ -224,7 +233,7 @@ def attention_on_target(config: AttentionConfig) -> AttentionResult:
     if not len(mask):
         total = sum(e.length for e in entries)
         more = "raise --max-frames, " if sampled < total else ""
-        raise DataError(
+        raise NoTargetFramesError(
             f"none of the {sampled} sampled frames (of {total}) of {dataset.root} (split "
             f"{config.split!r}) shows the target with >= {config.min_pixels} px; {more}lower "
             "--min-pixels or use another split or dataset"

@@ -189,7 +189,9 @@ def analysis(report: Report, results: Path) -> None:
                "(dilated by 2 px) over the share of the image the mask covers: 1 = no preference "
                "(a uniform map), higher = looks at the target. Mean over frames with the target in "
                "view, 95% bootstrap interval, n frames.")
-    for md in sorted(root.glob("attention/**/attention.md")):
+    from causalnav.analysis.attention_eval import SKIPPED_FILE
+
+    for md in sorted([*root.glob("attention/**/attention.md"), *root.glob(f"attention/**/{SKIPPED_FILE}")]):
         report.add(f"#### Data {md.parent.name}\n\n" + demote(body(md.read_text()), 4))
     for png in sorted(root.glob("attention/**/*.png")):
         report.figure(png, f"attention scores per frame, {png.parent.name}", name=f"attention-{png.parent.name}-{png.name}")

@@ -73,8 +73,10 @@ def analysis_items(plan: Any) -> list[tuple[str, Path, Any]]:
 
 
 def _done(kind: str, out: Path) -> bool:
+    from causalnav.analysis.attention_eval import SKIPPED_FILE
+
     marker = {"explain": "*-figure.png", "attention": "attention.csv", "causal": "causal.npz"}[kind]
-    return out.is_dir() and any(out.glob(marker))
+    return out.is_dir() and (any(out.glob(marker)) or (out / SKIPPED_FILE).is_file())
 
 
 def stage_analysis(plan: Any, view: Any) -> None:
@@ -82,7 +84,11 @@ def stage_analysis(plan: Any, view: Any) -> None:
     files exist)."""
     import warnings
 
-    from causalnav.analysis.attention_eval import attention_on_target
+    from causalnav.analysis.attention_eval import (
+        SKIPPED_FILE,
+        NoTargetFramesError,
+        attention_on_target,
+    )
     from causalnav.analysis.causal_report import causal_report
     from causalnav.analysis.explain import explain
 
@@ -93,7 +99,12 @@ def stage_analysis(plan: Any, view: Any) -> None:
         if not _done(kind, out):
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # e.g. a run flown on a world it was not trained in
-                run[kind](config)
+                try:
+                    run[kind](config)
+                except NoTargetFramesError as err:  # e.g. hiking: its markers are rarely 4 px wide
+                    out.mkdir(parents=True, exist_ok=True)
+                    (out / SKIPPED_FILE).write_text(f"Skipped: {err}\n")
+                    view.log(f"analysis: {kind} of {out.name} skipped: {err}")
         advance(1)
     view.done("analysis")
 
