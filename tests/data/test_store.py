@@ -95,6 +95,26 @@ def test_different_config_into_existing_folder_is_an_error(tmp_path: Path) -> No
         DatasetWriter(tmp_path / "ds", CONFIG, requested_episodes=3)
 
 
+def test_another_version_warns_only_when_it_would_write_episodes(tmp_path: Path) -> None:
+    import warnings
+
+    def from_old_version() -> None:
+        manifest = json.loads((tmp_path / "ds" / "manifest.json").read_text())
+        manifest["code_version"] = "0.0.1+old"
+        (tmp_path / "ds" / "manifest.json").write_text(json.dumps(manifest))
+
+    writer = DatasetWriter(tmp_path / "ds", CONFIG, requested_episodes=2)
+    writer.write(0, make_synthetic_episode(length=20, image_size=16), seed=0, attempt=0)
+    from_old_version()
+    with pytest.warns(UserWarning, match="written by causalnav 0.0.1"):
+        writer = DatasetWriter(tmp_path / "ds", CONFIG, requested_episodes=2)
+    writer.write(1, make_synthetic_episode(length=20, image_size=16), seed=1, attempt=0)
+    from_old_version()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # complete: nothing new is written, nothing to warn about
+        DatasetWriter(tmp_path / "ds", CONFIG, requested_episodes=2)
+
+
 def test_one_image_size_per_store(tmp_path: Path) -> None:
     writer = DatasetWriter(tmp_path / "ds", CONFIG, requested_episodes=2)
     writer.write(0, make_synthetic_episode(length=20, image_size=16), seed=0, attempt=0)

@@ -295,7 +295,8 @@ class DatasetWriter:
                 f"{self.root} holds a dataset made with a different config ({'; '.join(diffs)}); "
                 f"rerun with the same settings{hint} to resume, or choose a new --out folder"
             )
-        if self.manifest.code_version != wanted.code_version:
+        complete = len(self.manifest.episodes) >= wanted.requested_episodes  # nothing new to write
+        if self.manifest.code_version != wanted.code_version and not complete:
             warnings.warn(
                 f"{self.root} was written by causalnav {self.manifest.code_version}, resuming with "
                 f"{wanted.code_version}: new episodes may differ from an uninterrupted run",
