@@ -90,19 +90,20 @@ def test_a_rerun_reuses_everything(smoke: Result) -> None:
 PROBE = """<script>
 window.addEventListener('load', () => {
   const rect = el => { const r = el.getBoundingClientRect(); return [r.top, r.bottom]; };
-  const glance = [...document.querySelectorAll('h2')].find(h => h.textContent.trim() === 'At a glance');
-  let table = glance && glance.nextElementSibling;
-  while (table && table.tagName !== 'TABLE') table = table.nextElementSibling;
+  const table = document.querySelector('.verdicts table');
   const img = document.querySelector('img.glance');
   document.body.setAttribute('data-probe', JSON.stringify({
-    height: window.innerHeight, table: table ? rect(table) : null, figure: img ? rect(img) : null,
+    height: window.innerHeight, width: document.documentElement.clientWidth,
+    table: table ? rect(table) : null, figure: img ? rect(img) : null,
+    tableRight: table ? table.getBoundingClientRect().right : 0,
     loaded: !!img && img.complete && img.naturalHeight > 0,
     verdicts: table ? table.querySelectorAll('tbody tr').length : 0,
     headings: [...document.querySelectorAll('h1,h2,h3,h4,h5,h6')].map(h => h.textContent.trim()),
     details: document.querySelectorAll('details').length,
     open: [...document.querySelectorAll('details')].filter(d => d.open).length,
-    paper: [...document.querySelectorAll('table')].filter(t => [...t.querySelectorAll('th')]
-      .some(th => th.textContent.trim() === 'hiking-clear')).map(t => t.querySelectorAll('thead th').length)}));
+    paper: [...document.querySelectorAll('h4')].filter(h => h.textContent.trim().endsWith('paper layout'))
+      .map(h => { let t = h.nextElementSibling; while (t && t.tagName !== 'TABLE') t = t.nextElementSibling;
+                  return t ? t.querySelectorAll('thead th').length : 0; })}));
 });
 </script>"""
 
@@ -137,6 +138,7 @@ def test_the_report_renders_in_chromium(smoke: Result, tmp_path: Path) -> None:
     probe = json.loads(html.unescape(found.group(1)))
     assert probe["table"] and probe["figure"] and probe["loaded"]
     assert 0 < probe["table"][0] < probe["table"][1] <= probe["figure"][0] < probe["figure"][1] <= probe["height"]
+    assert probe["tableRight"] <= probe["width"]  # the verdicts wrap: no line runs off the screen
     claims = probe["verdicts"]
     assert claims >= 4 and probe["details"] == claims and probe["open"] == 0
     headings = probe["headings"]

@@ -177,7 +177,7 @@ LEGEND]
             tables.append(table)
         return tables
 
-    def draw(self, panel_height: float = 3.2, width: float = 12.0) -> Any:
+    def draw(self, panel_height: float = 2.6, width: float = 12.0) -> Any:
         """The success chart as a matplotlib Figure: bars with 95% intervals per cell, one panel
         per protocol x world, every pilot in the same colour everywhere (hatched: the
         baselines); one legend for all panels above them, outside every axes, so it covers no bar."""

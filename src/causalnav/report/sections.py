@@ -112,7 +112,9 @@ def glance(report: Report, results: Path, found: list[Finding]) -> None:
     from causalnav.report.document import table as markdown_table
 
     rows = [[f.claim, f"**{f.verdict}**", f.reason()] for f in found]
-    report.add("## At a glance\n\n" + (markdown_table(["claim of the paper", "our results", "why"], rows)
+    verdicts = markdown_table(["claim of the paper", "our results", "why"], rows)
+    # in a div of its own so its lines wrap to the page's width (the other tables scroll)
+    report.add("## At a glance\n\n" + (f'<div class="verdicts" markdown="1">\n\n{verdicts}\n\n</div>'
                                         if rows else "Nothing was measured yet."))
     closed = _closed_loop_table(results)
     if closed is not None:
