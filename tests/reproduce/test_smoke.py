@@ -171,7 +171,8 @@ def test_a_failing_stage_stops_the_run_and_keeps_what_finished(smoke: Result, mo
                for m in ("ncp", "cnn"))
 
 
-def test_a_dataset_without_frames_to_score_is_skipped_and_said(smoke: Result, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_dataset_without_frames_to_score_is_skipped_and_said(smoke: Result, monkeypatch: pytest.MonkeyPatch,
+                                                              capsys: pytest.CaptureFixture[str]) -> None:
     """Attention needs frames that show the target (>= 4 px); a dataset with none (the hiking
     markers at 64 px) is skipped with its reason, which the report shows, and the run finishes."""
     import causalnav.analysis.attention_eval as attention_eval
@@ -184,5 +185,6 @@ def test_a_dataset_without_frames_to_score_is_skipped_and_said(smoke: Result, mo
     monkeypatch.setattr(attention_eval, "attention_on_target", nothing_to_score)
     again = reproduce(load_preset("smoke"), smoke.out, progress=False)
     assert (folder / attention_eval.SKIPPED_FILE).read_text().startswith("Skipped: none of the sampled")
+    assert "attention of static-forest-yaw-velocity skipped" in capsys.readouterr().err  # said without bars too
     report = (again.out / "report" / "report.md").read_text()
     assert "#### Data static-forest-yaw-velocity\n\nSkipped: none of the sampled frames" in report

@@ -128,8 +128,8 @@ class Result:
 
 
 class LiveView:
-    """One rich progress bar per stage (its unit: episodes, epochs, trials, items); silent when
-    disabled. The stages' own bars are off while it shows."""
+    """One rich progress bar per stage (its unit: episodes, epochs, trials, items); no bars when
+    disabled (its :meth:`log` lines then go to stderr). The stages' own bars are off while it shows."""
 
     def __init__(self, enabled: bool) -> None:
         self.enabled = enabled
@@ -171,8 +171,12 @@ class LiveView:
             self._progress.update(task, completed=self._progress.tasks[task].total)
 
     def log(self, text: str) -> None:
+        """A line the user should see (e.g. an analysis skipped): above the bars, or on stderr
+        when they are off."""
         if self._progress is not None:
             self._progress.console.print(text)
+        else:
+            print(text, file=sys.stderr, flush=True)
 
 
 def check_out(out: Path, preset: Preset) -> None:
