@@ -63,11 +63,8 @@ def register(app: typer.Typer) -> None:
         """Success per pilot x cell with 95% Wilson intervals, beside the paper's Table 4."""
         from rich.console import Console
 
-        from causalnav.errors import ConfigError
-        from causalnav.evaluation.table import LAYOUTS, build_closed_loop_table
+        from causalnav.evaluation.table import build_closed_loop_table
 
-        if layout not in LAYOUTS:
-            raise ConfigError(f"--layout {layout!r}: give one of {', '.join(LAYOUTS)}")
         table = build_closed_loop_table(evals)
         console = Console()
         for rich_table in table.rich_tables(layout):

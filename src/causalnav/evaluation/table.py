@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from causalnav.errors import DataError
+from causalnav.errors import ConfigError, DataError
 from causalnav.evaluation.cells import PAPER_CELLS, PAPER_N, PAPER_SUCCESS
 from causalnav.evaluation.folders import RECORDS_FILE, SETTINGS_FILE, read_records
 from causalnav.evaluation.stats import SuccessRate
@@ -95,7 +95,7 @@ class ClosedLoopTable:
         paper's Table 4, always its ten cells in its order (``-`` where we flew nothing) and
         rows for its five families beside the baselines."""
         if layout not in LAYOUTS:
-            raise ValueError(f"unknown layout {layout!r}; known: {', '.join(LAYOUTS)}")
+            raise ConfigError(f"unknown layout {layout!r}; known: {', '.join(LAYOUTS)}")
         cells = list(PAPER_CELLS) if layout == "paper" else self.cells(protocol, world)
         header = ["Pilot", *cells]
         body = []
@@ -117,12 +117,9 @@ class ClosedLoopTable:
         baselines as rows, its ten cells as columns, ours with the interval and the paper's beside."""
         parts = ["# Closed-loop success in the layout of the paper's Table 4", "", LEGEND]
         for protocol, world in self.groups():
-            flown = sum(1 for c in PAPER_CELLS if any((protocol, world, c, r) in self.entries
-                                                     for r in self.rows(protocol, world)))
-            header, body = self.grid(protocol, world, layout="paper")
+            flown = len(set(PAPER_CELLS) & set(self.cells(protocol, world)))
             parts += ["", f"## Protocol `{protocol}`, {world}: {flown} of the paper's {len(PAPER_CELLS)} cells flown",
-                      "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-            parts += ["| " + " | ".join(row) + " |" for row in body]
+                      "", *_markdown_table(*self.grid(protocol, world, layout="paper"))]
         return "\n".join(parts) + "\n"
 
     def markdown(self, layout: str = "cells") -> str:
@@ -132,10 +129,7 @@ class ClosedLoopTable:
         parts = ["# Closed-loop success (paper Table 4)", "",
 LEGEND]
         for protocol, world in self.groups():
-            header, body = self.grid(protocol, world)
-            parts += ["", f"## Protocol `{protocol}`, {world}", "",
-                      "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-            parts += ["| " + " | ".join(row) + " |" for row in body]
+            parts += ["", f"## Protocol `{protocol}`, {world}", "", *_markdown_table(*self.grid(protocol, world))]
         interventions = sorted({(p, w, c) for p, w, c, _ in self.entries if "+" in c})
         if interventions:
             parts += ["", "## Interventions", "",
@@ -254,6 +248,11 @@ LEGEND = ("Success in percent with the 95% Wilson interval and n (trials, seeds 
           "Expert: the ceiling; straight: flies at the target's true position (needs no "
           "vision); forward: the heading frame's forward direction (what a network that "
           "ignores its image does).")
+
+
+def _markdown_table(header: list[str], body: list[list[str]]) -> list[str]:
+    """The lines of one Markdown table."""
+    return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header), *("| " + " | ".join(r) + " |" for r in body)]
 
 
 def _color(row: str) -> Any:

@@ -73,8 +73,9 @@ def build_report(results: Path, seconds: dict[str, float] | None = None,
     report.add(f"# {title}\n\nCausal navigation by continuous-time neural networks (Vorbach et al., "
                f"NeurIPS 2021), reproduced on causalnav's MuJoCo simulator; written "
                f"{time.strftime('%Y-%m-%d %H:%M')} by the code from the folders under `{results}`.")
-    findings = sections.findings(results)
-    sections.glance(report, results, findings)
+    closed = sections.closed_loop_table(results)
+    findings = sections.findings(results, closed)
+    sections.glance(report, findings, closed)
     report.add("## Findings: the evidence for each verdict\n\nTwo success rates are told apart only "
                "when the 95% interval of their difference excludes 0 (Newcombe's, from the Wilson "
                "intervals), two attention scores only when their 95% intervals do not overlap. Open "
@@ -90,7 +91,7 @@ def build_report(results: Path, seconds: dict[str, float] | None = None,
                + table(["stage", "this run", "all runs"], stage_rows))
     sections.worlds(report, results)
     sections.validation(report, results)
-    sections.closed_loop(report, results)
+    sections.closed_loop(report, results, closed)
     sections.recover(report, results)
     sections.analysis(report, results)
     out = results / REPORT_DIR

@@ -93,7 +93,8 @@ def validation(report: Report, results: Path) -> None:
     _curves(report, results)
 
 
-def _closed_loop_table(results: Path) -> Any:
+def closed_loop_table(results: Path) -> Any:
+    """The closed-loop table of ``results/evals`` (read once per report), None without one."""
     from causalnav.errors import DataError
     from causalnav.evaluation.table import build_closed_loop_table
 
@@ -106,9 +107,10 @@ def _closed_loop_table(results: Path) -> Any:
 CLOSED_LOOP_FIGURE = "closed-loop.png"
 
 
-def glance(report: Report, results: Path, found: list[Finding]) -> None:
+def glance(report: Report, found: list[Finding], closed: Any) -> None:
     """The report's first screen: every claim's verdict with a one-line reason, and the chart of
-    success per model per cell beside the baselines (the evidence follows further down)."""
+    success per model per cell beside the baselines (the evidence follows further down);
+    ``closed``: :func:`closed_loop_table`."""
     from causalnav.report.document import table as markdown_table
 
     rows = [[f.claim, f"**{f.verdict}**", f.reason()] for f in found]
@@ -116,17 +118,16 @@ def glance(report: Report, results: Path, found: list[Finding]) -> None:
     # in a div of its own so its lines wrap to the page's width (the other tables scroll)
     report.add("## At a glance\n\n" + (f'<div class="verdicts" markdown="1">\n\n{verdicts}\n\n</div>'
                                         if rows else "Nothing was measured yet."))
-    closed = _closed_loop_table(results)
     if closed is not None:
         path = closed.figure(report.figures / CLOSED_LOOP_FIGURE)
         report.figure(path, "closed-loop success per cell with 95% Wilson intervals, every model beside "
                       "the baselines (hatched); the tables are in the closed-loop section", css_class="glance")
 
 
-def closed_loop(report: Report, results: Path) -> None:
-    """The closed-loop tables (both protocols, with the baselines) in the paper's layout and per
-    cell flown, and the videos (the chart is on the first screen, :func:`glance`)."""
-    table = _closed_loop_table(results)
+def closed_loop(report: Report, results: Path, table: Any) -> None:
+    """The closed-loop tables (``table``: :func:`closed_loop_table`; both protocols, with the
+    baselines) in the paper's layout and per cell flown, and the videos (the chart is on the
+    first screen, :func:`glance`)."""
     report.add("## Closed loop (the paper's Table 4)\n\nProtocol `paper`: the yaw faces the target "
                "from the simulator (the authors' oracle); `free`: nothing from the simulator enters "
                "the command, the heading follows the commanded direction. The chart is at the top.")
@@ -239,13 +240,12 @@ def _validation_rows(results: Path) -> list[dict[str, Any]]:
     return rows
 
 
-def findings(results: Path) -> list[Finding]:
-    """Every claim's verdict, from the tables on disk."""
+def findings(results: Path, table: Any) -> list[Finding]:
+    """Every claim's verdict, from the tables on disk (``table``: :func:`closed_loop_table`)."""
     out: list[Finding] = []
     validation_rows = _validation_rows(results)
     if validation_rows:
         out.append(validation_findings(validation_rows))
-    table = _closed_loop_table(results)
     if table is not None:
         out += closed_loop_findings(table)
     dagger = _dagger_folders(results)
