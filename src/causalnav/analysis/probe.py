@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from causalnav.errors import ConfigError, DataError
+from causalnav.geometry import quaternion_yaw, wrap_angle
 
 if TYPE_CHECKING:
     from causalnav.data.reader import Dataset
@@ -82,18 +83,13 @@ class ProbeRow:
         return self.val_r2 > 0 and self.val_median_error_deg < self.constant_median_error_deg
 
 
-def _yaw(quaternion: NDArray[np.float64]) -> NDArray[np.float64]:
-    w, x, y, z = quaternion.T
-    return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-
-
 def probe_quantities(dataset: Dataset, slot: int) -> tuple[NDArray[np.bool_], dict[str, NDArray[np.float64]]]:
     """Per record of one episode: whether the target is in the camera's view, and each of
     :data:`QUANTITIES` in radians (NaN where undefined; the label angles only with expert labels)."""
     position, target = dataset.read(slot, "position"), dataset.read(slot, "target")
-    yaw = _yaw(dataset.read(slot, "quaternion"))
+    yaw = quaternion_yaw(dataset.read(slot, "quaternion"))
     d = target - position
-    bearing = (np.arctan2(d[:, 1], d[:, 0]) - yaw + math.pi) % (2 * math.pi) - math.pi
+    bearing = wrap_angle(np.arctan2(d[:, 1], d[:, 0]) - yaw)
     elevation = np.arctan2(d[:, 2], np.hypot(d[:, 0], d[:, 1]))
     half = math.radians(float(dataset.attrs(slot).get("camera", {}).get("fovy_deg", 90.0))) / 2
     with np.errstate(invalid="ignore"):
