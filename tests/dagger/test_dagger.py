@@ -125,11 +125,11 @@ def test_an_interrupted_dagger_run_resumes_to_the_same_datasets_and_weights(lear
 
     from causalnav.report.build import build_report
     from causalnav.report.findings import USE_CLAIM
-    from causalnav.report.sections import findings
+    from causalnav.report.sections import closed_loop_table, findings
 
     results = tmp_path / "results"
     shutil.copytree(resumed, results / "dagger" / "static-forest" / "cnn")
-    use = next(f for f in findings(results) if f.claim == USE_CLAIM)
+    use = next(f for f in findings(results, closed_loop_table(results)) if f.claim == USE_CLAIM)
     assert any(e.startswith("learning to recover, static-clear: static-forest/cnn DAgger round 1")
                for e in use.evidence)
     text = (build_report(results).parent / "report.md").read_text()
