@@ -1,8 +1,8 @@
 """Can the conv head read the target from the frames? A privileged probe of a dataset.
 
 Counting the target's pixels (:mod:`causalnav.analysis.target_pixels`) says whether the cube is
-drawn at all; this probe asks whether the paper's conv head, trained on the dataset's own frames,
-learns to *read* where it is, and whether it can read the expert's wanted direction from the same
+drawn at all; this probe asks whether the paper's conv head (or the keypoint head,
+``ProbeConfig.readout``), trained on the dataset's own frames, learns to *read* where it is, and whether it can read the expert's wanted direction from the same
 frame. For each quantity a fresh :class:`~causalnav.models.conv_head.ConvHead` with a small
 readout (linear 64, ReLU, linear 1) is trained frame by frame (no memory) on the train split and
 scored on the validation split, beside the best constant (the train split's median):
@@ -53,11 +53,17 @@ class ProbeConfig:
     max_frames: int | None = None
     #: also train on every frame mirrored left-right, its lateral angles negated
     flip: bool = False
+    #: the image encoder probed, one of :data:`causalnav.models.conv_head.READOUTS`
+    readout: str = "flatten"
 
     def __post_init__(self) -> None:
         if self.epochs < 1 or self.batch_size < 1 or not self.lr > 0:
             raise ConfigError(f"probe epochs={self.epochs}, batch_size={self.batch_size} must be >= 1 "
                               f"and lr={self.lr} > 0")
+        from causalnav.models.conv_head import READOUTS
+
+        if self.readout not in READOUTS:
+            raise ConfigError(f"unknown readout {self.readout!r}; choose one of {', '.join(READOUTS)}")
         if self.max_frames is not None and self.max_frames < 2:
             raise ConfigError(f"max_frames={self.max_frames} must be >= 2 (or None: every frame)")
 
@@ -126,7 +132,7 @@ def probe(dataset: Dataset, config: ProbeConfig | None = None) -> list[ProbeRow]
     """Train and score one head per quantity on ``dataset`` (see the module's docstring)."""
     import torch
 
-    from causalnav.models.conv_head import ConvHead
+    from causalnav.models.conv_head import make_conv_head
     from causalnav.models.inputs import frames_to_input
 
     config = config or ProbeConfig()
@@ -147,7 +153,7 @@ def probe(dataset: Dataset, config: ProbeConfig | None = None) -> list[ProbeRow]
         if len(y_train) < 2 or len(y_val) < 2:
             continue
         torch.manual_seed(config.seed)
-        head = ConvHead(dataset.image_size[0])
+        head = make_conv_head(dataset.image_size[0], config.readout)
         net = torch.nn.Sequential(head, torch.nn.Flatten(), torch.nn.Linear(head.num_features, 64),
                                   torch.nn.ReLU(), torch.nn.Linear(64, 1))
         optimiser = torch.optim.Adam(net.parameters(), lr=config.lr)
@@ -181,7 +187,7 @@ def _r2(predicted: NDArray[np.float64], actual: NDArray[np.float64]) -> float:
 def markdown(rows: list[ProbeRow], source: str, config: ProbeConfig) -> str:
     """The probe's table with its legend."""
     lines = ["# Can the conv head read the target? (privileged probe)", "",
-             f"Dataset `{source}`; a fresh conv head + readout per quantity, {config.epochs} epochs "
+             f"Dataset `{source}`; a fresh `{config.readout}` head + readout per quantity, {config.epochs} epochs "
              f"on the train split's frames with the target in view{' and their mirror images' if config.flip else ''}, "
              "scored on the validation "
              f"split (seed {config.seed}). Median |error| in degrees beside the constant's (the train "

@@ -94,6 +94,7 @@ def probe_command(
     max_frames: Annotated[int | None, typer.Option(help="At most this many frames per split, evenly spaced (default: all).")] = None,
     seed: Annotated[int, typer.Option(help="Torch seed of the heads and the batch order.")] = 0,
     flip: Annotated[bool, typer.Option(help="Also train on the mirror images (lateral angles negated).")] = False,
+    readout: Annotated[str, typer.Option(help="Image encoder probed: flatten (the paper's conv head) or keypoints (full-resolution conv + spatial softmax).")] = "flatten",
 ) -> None:
     """Can the conv head read the target from the frames? A fresh head per quantity (the
     target's bearing and elevation, the expert label's angles) trained on the train split,
@@ -101,7 +102,7 @@ def probe_command(
     from causalnav.analysis.probe import ProbeConfig, markdown, probe, write_probe
     from causalnav.data.reader import open_dataset
 
-    config = ProbeConfig(epochs=epochs, max_frames=max_frames, seed=seed, flip=flip)
+    config = ProbeConfig(epochs=epochs, max_frames=max_frames, seed=seed, flip=flip, readout=readout)
     rows = probe(open_dataset(path), config)
     typer.echo(markdown(rows, str(path), config))
     if out is not None:

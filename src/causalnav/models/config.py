@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from causalnav.errors import ConfigError, check_fields
-from causalnav.models.conv_head import conv_output_shape
+from causalnav.models.conv_head import READOUTS, conv_output_shape
 from causalnav.models.registry import get_model_spec
 
 __all__ = ["ModelConfig", "upgrade_model_dict"]
@@ -22,10 +22,12 @@ CELL_KEY, LEGACY_CELL_KEY = "cell", "head"
 
 def upgrade_model_dict(data: dict[str, Any]) -> dict[str, Any]:
     """A copy of a stored ``ModelConfig.to_dict()`` in today's form: the cell settings that
-    configs written before the rename hold under ``"head"`` moved to ``"cell"``."""
+    configs written before the rename hold under ``"head"`` moved to ``"cell"``, and the paper's
+    ``readout`` where a config written before that choice existed has none."""
     data = dict(data)
     if LEGACY_CELL_KEY in data and CELL_KEY not in data:
         data[CELL_KEY] = data.pop(LEGACY_CELL_KEY)
+    data.setdefault("readout", READOUTS[0])  # configs written before the readout was a choice
     return data
 
 
@@ -39,7 +41,10 @@ class ModelConfig:
         feature_dim: width of the linear projection after the conv head (paper's code: 64).
         feature_dropout: dropout before that projection (paper's code: 0.5).
         cell: the registered cell's own frozen config (for example ``LSTMConfig(units=32)``);
-            ``None`` means its defaults. (The conv head has no settings but ``image_size``.)
+            ``None`` means its defaults.
+        readout: the image encoder, of :data:`~causalnav.models.conv_head.READOUTS`:
+            ``"flatten"`` (the paper's conv head, its last map flattened) or ``"keypoints"``
+            (one full-resolution conv and a spatial softmax: where each channel responds).
     """
 
     name: str
@@ -47,6 +52,7 @@ class ModelConfig:
     feature_dim: int = 64
     feature_dropout: float = 0.5
     cell: Any = field(default=None)
+    readout: str = READOUTS[0]
 
     def __post_init__(self) -> None:
         spec = get_model_spec(self.name)
@@ -62,6 +68,8 @@ class ModelConfig:
         conv_output_shape(self.image_size)  # raises ConfigError when too small
         if not isinstance(self.feature_dim, int) or self.feature_dim < 1:
             raise ConfigError(f"feature_dim must be a positive int, got {self.feature_dim!r}")
+        if self.readout not in READOUTS:
+            raise ConfigError(f"unknown readout {self.readout!r}; choose one of {', '.join(READOUTS)}")
         if not 0.0 <= float(self.feature_dropout) < 1.0:
             raise ConfigError(f"feature_dropout must be in [0, 1), got {self.feature_dropout!r}")
 
@@ -72,6 +80,7 @@ class ModelConfig:
             "image_size": self.image_size,
             "feature_dim": self.feature_dim,
             "feature_dropout": self.feature_dropout,
+            "readout": self.readout,
             CELL_KEY: dataclasses.asdict(self.cell),
         }
 

@@ -1,16 +1,35 @@
-"""The paper's convolutional head, shared by every model family (16,168 parameters)."""
+"""The image encoders in front of every model's cell.
+
+- ``flatten`` (the paper's): :class:`ConvHead`, four strided conv layers (16,168 parameters)
+  whose last map is flattened: 800 features at 256 px, 200 at 128 px, 32 at 64 px.
+- ``keypoints``: :class:`KeypointHead`, one full-resolution conv layer and a spatial softmax that
+  reads, per channel, *where* in the frame it responds: 2 coordinates per channel. A small target
+  a pixel or two wide keeps its place (a strided head's last map is 2 x 2 at 64 px), and the
+  head has no weight tied to a position, so it cannot memorise a scene by its layout.
+
+Chosen by ``ModelConfig.readout`` (``train --set readout=keypoints``); :func:`make_conv_head`.
+"""
 
 from __future__ import annotations
+
+import math
 
 import torch
 from torch import nn
 
 from causalnav.errors import ConfigError
 
-__all__ = ["CONV_LAYERS", "MIN_IMAGE_SIZE", "ConvHead", "conv_output_shape"]
+__all__ = ["CONV_LAYERS", "KEYPOINT_CHANNELS", "MIN_IMAGE_SIZE", "READOUTS", "ConvHead", "KeypointHead",
+           "conv_output_shape", "make_conv_head"]
 
 #: (filters, kernel, stride) of the four conv layers (paper, "Network Architectures").
 CONV_LAYERS: tuple[tuple[int, int, int], ...] = ((16, 5, 3), (32, 3, 2), (64, 2, 2), (8, 2, 2))
+
+
+#: The image encoders a model may use (``ModelConfig.readout``); the first is the paper's.
+READOUTS: tuple[str, ...] = ("flatten", "keypoints")
+#: Channels of :class:`KeypointHead` (each gives one (x, y) keypoint).
+KEYPOINT_CHANNELS = 16
 
 
 def _output_side(image_size: int) -> int:
@@ -87,3 +106,54 @@ def _fast_layout(images: torch.Tensor) -> torch.Tensor:
     if images.device.type == "cpu" and images.dim() == 4:
         return images.contiguous(memory_format=torch.channels_last)
     return images
+
+
+class KeypointHead(nn.Module):
+    """One 3 x 3 conv (16 filters, stride 1, padded) with ReLU, then a spatial softmax per channel.
+
+    ``(N, 3, H, W)`` in [0, 1] -> ``(N, 16, 2)``: for each channel the expected (x, y) of its
+    softmax-normalised activation over the image, both in [-1, 1] (x left to right, y top to
+    bottom). The softmax's sharpness is learnt (one temperature, starting at 10). The spatial
+    softmax is the "deep spatial autoencoder" readout of Finn et al. (2016) and Levine et al.
+    (2016); here it sits on the first layer, at full resolution, where a target a pixel wide is
+    still resolved. ``feature_maps`` and ``convs`` serve VisualBackProp as :class:`ConvHead`'s do.
+    """
+
+    def __init__(self, image_size: int) -> None:
+        super().__init__()
+        conv_output_shape(image_size)  # the same smallest image as the paper's head
+        self.image_size = image_size
+        self.conv = nn.Conv2d(3, KEYPOINT_CHANNELS, 3, 1, 1)
+        self.log_temperature = nn.Parameter(torch.tensor([math.log(10.0)]))
+        self.convs = [self.conv]
+        side = torch.linspace(-1.0, 1.0, image_size)
+        self.register_buffer("grid", side, persistent=False)
+
+    @property
+    def num_features(self) -> int:
+        """2 coordinates per channel: 32."""
+        return 2 * KEYPOINT_CHANNELS
+
+    def feature_maps(self, images: torch.Tensor) -> list[torch.Tensor]:
+        """The one conv layer's ReLU output ``[(N, 16, H, W)]``."""
+        return [torch.relu(self.conv(_fast_layout(images))).contiguous()]
+
+    def forward(self, images: torch.Tensor) -> torch.Tensor:
+        """(N, 3, H, W) -> (N, 16, 2) keypoints (x, y) in [-1, 1]."""
+        maps = self.feature_maps(images)[0]
+        n, c, h, w = maps.shape
+        if (h, w) != (self.image_size, self.image_size):
+            raise ConfigError(f"KeypointHead built for {self.image_size} px got a {h} x {w} image")
+        p = torch.softmax(maps.reshape(n, c, h * w) * self.log_temperature.exp(), dim=-1).reshape(n, c, h, w)
+        x = (p.sum(dim=2) * self.grid).sum(dim=-1)
+        y = (p.sum(dim=3) * self.grid).sum(dim=-1)
+        return torch.stack([x, y], dim=-1)
+
+
+def make_conv_head(image_size: int, readout: str = "flatten") -> ConvHead | KeypointHead:
+    """The image encoder ``readout`` names (one of :data:`READOUTS`) for ``image_size`` px."""
+    if readout == "flatten":
+        return ConvHead(image_size)
+    if readout == "keypoints":
+        return KeypointHead(image_size)
+    raise ConfigError(f"unknown readout {readout!r}; choose one of {', '.join(READOUTS)}")

@@ -1,4 +1,6 @@
-"""``Policy``: conv head + (dropout, linear projection) + one registered cell, run by the runner.
+"""``Policy``: image encoder + (dropout, linear projection) + one registered cell, run by the runner.
+
+The encoder is the paper's conv head or the keypoint head (``ModelConfig.readout``).
 
 Images are ``float`` in ``[0, 1]``, channels first. Directions are the cell's raw 3-vectors in
 the drone's heading frame (not normalised: the cosine loss and the flight loop normalise them).
@@ -14,7 +16,7 @@ from torch import nn
 
 from causalnav.errors import ConfigError
 from causalnav.models.config import ModelConfig
-from causalnav.models.conv_head import ConvHead
+from causalnav.models.conv_head import make_conv_head
 from causalnav.models.registry import get_model_spec
 from causalnav.models.runner import SequenceRunner
 
@@ -28,7 +30,7 @@ class Policy(nn.Module):
         super().__init__()
         self.config = config
         spec = get_model_spec(config.name)
-        self.conv = ConvHead(config.image_size)
+        self.conv = make_conv_head(config.image_size, config.readout)
         if spec.projected:
             self.features: nn.Module = nn.Sequential(
                 nn.Flatten(),
