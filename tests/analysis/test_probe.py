@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from causalnav.analysis.probe import QUANTITIES, ProbeConfig, probe, probe_quantities, write_probe
+from causalnav.analysis.probe import QUANTITIES, ProbeConfig, markdown, probe, probe_quantities, write_probe
 from causalnav.data.reader import open_dataset
 from causalnav.errors import ConfigError
 
@@ -46,6 +46,13 @@ def test_the_probe_scores_each_quantity_against_the_constant_and_reproduces(real
     assert probe(ds, config) == rows  # seeded: the same heads, the same scores
     mirrored = probe(ds, ProbeConfig(epochs=1, max_frames=48, seed=3, flip=True))
     assert [m.train_frames for m in mirrored] == [2 * r.train_frames for r in rows]
+    keypoints = ProbeConfig(epochs=1, max_frames=48, seed=3, readout="keypoints")
+    read = probe(ds, keypoints)
+    assert [r.quantity for r in read] == list(QUANTITIES) and read != rows
+    assert np.isfinite([r.val_r2 for r in read]).all()
+    assert "`keypoints` head" in markdown(read, "d", keypoints)
+    with pytest.raises(ConfigError, match="unknown readout 'pool'"):
+        ProbeConfig(readout="pool")
     md, js = write_probe(rows, tmp_path / "probe", str(real_dataset), config)
     assert md.read_text().count("\n| ") == 1 + len(rows) and len(json.loads(js.read_text())["rows"]) == len(rows)
     with pytest.raises(ConfigError, match="epochs=0"):

@@ -116,3 +116,25 @@ def test_whole_episodes_keeps_short_episodes_and_every_episodes_end(tmp_path):
     from causalnav.training.losses import valid_label_mask
 
     assert int(valid_label_mask(labels[None]).sum()) == 10
+
+
+def test_target_labels_point_from_each_recorded_state_at_the_target():
+    """``label="target"``: the straight line to the target in the heading frame, computed from
+    the recorded state (it works on format-1 datasets too: no expert labels needed)."""
+    windows = WindowDataset(FORMAT1, "all", window=8, stride=8, label="target")
+    ds = open_dataset(FORMAT1)
+    slot = windows.episodes[0]
+    labels = windows.labels(slot)
+    assert labels.shape == (ds.entry(slot).length, 3)
+    np.testing.assert_allclose(np.linalg.norm(labels, axis=1), 1.0, atol=1e-5)
+    k = len(labels) // 2
+    w, x, y, z = ds.read(slot, "quaternion")[k]
+    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    d = ds.read(slot, "target")[k] - ds.read(slot, "position")[k]
+    forward = d[0] * math.cos(yaw) + d[1] * math.sin(yaw)
+    left = -d[0] * math.sin(yaw) + d[1] * math.cos(yaw)
+    np.testing.assert_allclose(labels[k], np.array([forward, left, d[2]]) / np.linalg.norm(d), atol=1e-5)
+    # this fixture's expert faces the target (--yaw target): the label stays near straight ahead
+    assert np.median(labels[:, 0]) > 0.9
+    with pytest.raises(ConfigError, match="label='goal'; use one of displacement, expert, target"):
+        WindowDataset(FORMAT1, "all", window=8, stride=8, label="goal")

@@ -16,9 +16,10 @@ SIZE = 64
 
 
 def _old_model_config(config: ModelConfig) -> dict[str, object]:
-    """``config.to_dict()`` as causalnav wrote it before the rename."""
+    """``config.to_dict()`` as causalnav wrote it before the rename (and before the readout)."""
     d = config.to_dict()
     d["head"] = d.pop("cell")
+    assert d.pop("readout") == "flatten"
     return d
 
 

@@ -1,4 +1,5 @@
-"""Training labels: the direction of the next displacement in the drone's heading frame.
+"""Training labels: the direction of the next displacement in the drone's heading frame, or
+(:func:`target_labels`) the direction to the task's target from each record.
 
 For record i, ``d_i = p(i+1) - p(i)`` (world frame, metres) is rotated by ``-yaw(i)`` about the
 world z axis (the heading frame: x forward, y left, z up; roll and pitch are ignored) and scaled
@@ -42,3 +43,18 @@ def direction_labels(
     idx = np.maximum.accumulate(idx)
     idx[idx < 0] = int(np.argmax(valid))
     return unit[idx].astype(np.float32)
+
+
+def target_labels(position: np.ndarray, target: np.ndarray, quaternion: np.ndarray) -> np.ndarray | None:
+    """Labels ``float32 (T, 3)``: the unit vector from the drone to the target at each record, in
+    its heading frame (x forward, y left, z up), from the recorded (privileged) state.
+
+    The straight line a pilot that sees the target would fly; NaN where the record has no
+    target (or sits on it). ``None`` when no record has one.
+    """
+    d = np.asarray(target, dtype=np.float64) - np.asarray(position, dtype=np.float64)
+    local = world_to_heading(d, quaternion_yaw(np.asarray(quaternion)))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        norm = np.linalg.norm(local, axis=1, keepdims=True)
+        unit = np.where(norm > ZERO_DISPLACEMENT_M, local / norm, np.nan)
+    return unit.astype(np.float32) if np.isfinite(unit).all(axis=1).any() else None

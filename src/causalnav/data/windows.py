@@ -8,7 +8,9 @@ With ``label="displacement"`` (the paper's) label j is the unit direction of ``p
 p(s+j)`` in the heading frame of record ``s+j`` (see :mod:`causalnav.data.labels`; hovering
 records carry the previous label); with ``label="expert"`` it is the expert's recorded label of
 record ``s+j`` (the ``label`` array of dataset format 2: what the expert wanted to fly from that
-state, NaN where it could not label it, which the loss leaves out). Windows start every
+state, NaN where it could not label it, which the loss leaves out); with ``label="target"`` it
+is the unit direction from record ``s+j``'s position to the target, in its heading frame (the
+straight line; privileged state, at training time only; NaN where there is no target). Windows start every
 ``stride`` records (default 1: dense windows; the paper took one window per run). The split
 (``train``, ``val``, and ``test`` in datasets that hold one out; ``all``: every episode) is by
 episode and seeded: by default the one stored in the manifest. :class:`ConcatWindows` joins the
@@ -26,18 +28,18 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset as TorchDataset
 
-from causalnav.data.labels import direction_labels
+from causalnav.data.labels import direction_labels, target_labels
 from causalnav.data.manifest import SPLITS, assign_splits
 from causalnav.data.reader import Dataset, Verify, open_dataset
-from causalnav.data.schema import IMAGE, LABEL, POSITION, QUATERNION
+from causalnav.data.schema import IMAGE, LABEL, POSITION, QUATERNION, TARGET
 from causalnav.errors import ConfigError, DataError
 
 log = logging.getLogger(__name__)
 
 DEFAULT_WINDOW = 64
-#: What a window's labels are: the direction of the flown displacement (the paper's), or the
-#: expert's recorded label of each state.
-LABEL_KINDS = ("displacement", "expert")
+#: What a window's labels are: the direction of the flown displacement (the paper's), the
+#: expert's recorded label of each state, or the straight direction to the target from each state.
+LABEL_KINDS = ("displacement", "expert", "target")
 #: The pseudo-split of every episode of a dataset (extra training data).
 ALL_EPISODES = "all"
 
@@ -162,6 +164,9 @@ class WindowDataset(TorchDataset[tuple[torch.Tensor, torch.Tensor]]):
         """Labels of a whole episode, ``float32 (T-1 or T, 3)``, or None when there are none."""
         if self.label == "displacement":
             return direction_labels(self.dataset.read(slot, POSITION), self.dataset.read(slot, QUATERNION))
+        if self.label == "target":
+            return target_labels(self.dataset.read(slot, POSITION), self.dataset.read(slot, TARGET),
+                                 self.dataset.read(slot, QUATERNION))
         if not self.dataset.has_expert_labels(slot):
             raise DataError(
                 f"episode {self.dataset.entry(slot).name} of {self.dataset.root} holds no expert "

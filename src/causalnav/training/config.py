@@ -87,8 +87,9 @@ class TrainConfig:
         progress_bar: show a progress bar.
         log_every_n_steps: logging period of the step-level training loss, in steps.
         label: the training labels: ``"displacement"`` (the paper's: the direction of the flown
-            motion) or ``"expert"`` (the expert's recorded label of each state; dataset format
-            2). See :mod:`causalnav.data.windows`.
+            motion), ``"expert"`` (the expert's recorded label of each state; dataset format
+            2) or ``"target"`` (the straight direction to the target from each recorded state).
+            See :mod:`causalnav.data.windows`.
         extra_data: more dataset folders whose every episode trains beside ``data``'s training
             split (DAgger's rounds); validation and test stay on ``data``'s held-out episodes.
         init_from: a run folder (or checkpoint) whose best weights start the training (warm
