@@ -10,7 +10,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from causalnav.analysis.probe import QUANTITIES, ProbeConfig, markdown, probe, probe_quantities, write_probe
+from causalnav.analysis.probe import (
+    QUANTITIES,
+    ProbeConfig,
+    markdown,
+    probe,
+    probe_quantities,
+    write_probe,
+)
 from causalnav.data.reader import open_dataset
 from causalnav.errors import ConfigError
 

@@ -63,7 +63,7 @@ def test_the_keypoints_follow_the_image_not_the_scene_layout() -> None:
 def test_a_keypoint_model_flies_a_sequence_and_round_trips_its_config(name: str) -> None:
     policy = build_model(name, SIZE, readout="keypoints")
     assert isinstance(policy.conv, KeypointHead) and policy.config.readout == "keypoints"
-    directions, state = policy(torch.rand(2, 3, 3, SIZE, SIZE))
+    directions, _ = policy(torch.rand(2, 3, 3, SIZE, SIZE))
     assert directions.shape == (2, 3, 3)
     assert ModelConfig.from_dict(policy.config.to_dict()) == policy.config
     # the paper's head stays the default
@@ -79,7 +79,7 @@ def test_visual_backprop_maps_a_keypoint_models_frames() -> None:
 
 
 def test_an_unknown_readout_is_refused() -> None:
-    with pytest.raises(ConfigError, match="unknown readout 'pool'.*flatten, keypoints"):
+    with pytest.raises(ConfigError, match=r"unknown readout 'pool'.*flatten, keypoints"):
         build_model("ncp", SIZE, readout="pool")
     with pytest.raises(ConfigError, match="unknown readout"):
         make_conv_head(SIZE, "pool")
