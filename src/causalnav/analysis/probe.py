@@ -31,6 +31,8 @@ from causalnav.errors import ConfigError, DataError
 from causalnav.geometry import quaternion_yaw, wrap_angle
 
 if TYPE_CHECKING:
+    import torch
+
     from causalnav.data.reader import Dataset
 
 __all__ = ["ProbeConfig", "ProbeRow", "probe", "probe_quantities", "write_probe"]
@@ -166,9 +168,7 @@ def probe(dataset: Dataset, config: ProbeConfig | None = None) -> list[ProbeRow]
                 loss = ((net(xt[batch]) - y_train[batch]) ** 2).mean()
                 loss.backward()
                 optimiser.step()
-        with torch.no_grad():
-            fit = net(xt)[:, 0].numpy().astype(np.float64)
-            predicted = net(xv)[:, 0].numpy().astype(np.float64)
+        fit, predicted = _predict(net, xt), _predict(net, xv)
         y_fit = y_train[:, 0].numpy().astype(np.float64)
         constant = float(np.median(y_fit))
         corr = float(np.corrcoef(predicted, y_val)[0, 1]) if predicted.std() > 0 and y_val.std() > 0 else 0.0
@@ -177,6 +177,16 @@ def probe(dataset: Dataset, config: ProbeConfig | None = None) -> list[ProbeRow]
             math.degrees(float(np.median(np.abs(predicted - y_val)))),
             math.degrees(float(np.median(np.abs(constant - y_val))))))
     return rows
+
+
+def _predict(net: torch.nn.Module, images: torch.Tensor, batch: int = 512) -> NDArray[np.float64]:
+    """The net's output on every frame, in batches (a full-resolution head on thousands of
+    frames at once would hold gigabytes of activations)."""
+    import torch
+
+    with torch.no_grad():
+        out = [net(images[i:i + batch])[:, 0] for i in range(0, len(images), batch)]
+    return torch.cat(out).numpy().astype(np.float64)
 
 
 def _r2(predicted: NDArray[np.float64], actual: NDArray[np.float64]) -> float:
