@@ -47,6 +47,7 @@ def _checksums(root: Path) -> dict[int, str]:
     return {e.slot: e.checksum for e in open_dataset(root).entries}
 
 
+@pytest.mark.slow
 def test_a_round_with_the_expert_always_in_control_records_what_collect_records(learner, tmp_path):
     expert = ExpertConfig(yaw="velocity")
     env = make_env(ENV, task="static", image_size=32, max_steps=expert_steps(expert))

@@ -54,6 +54,7 @@ def test_the_label_arrays_come_all_together_or_not_at_all():
     assert not Episode(base, episode.attrs).validate().has_expert_labels
 
 
+@pytest.mark.slow
 def test_start_yaw_offset_puts_the_target_off_the_camera_axis(tmp_path):
     collect(CollectConfig(task="static", episodes=2, seed=4, image_size=32, out=tmp_path / "ds",
                           progress=False, start_yaw_offset=25.0, expert={"yaw": "velocity"}))

@@ -73,6 +73,7 @@ def test_the_expert_alone_labels_every_state_it_flies(env):
     np.testing.assert_allclose(norms, 1.0, atol=1e-5)
 
 
+@pytest.mark.slow
 def test_the_shadow_label_at_a_state_equals_the_experts_when_it_flies_that_state_itself(env):
     seed, flown = _successful(env)
     # the learner replays the expert's own commands: the same states, flown by someone else
@@ -86,6 +87,7 @@ def test_the_shadow_label_at_a_state_equals_the_experts_when_it_flies_that_state
     np.testing.assert_array_equal(shadowed["labelled"], flown["labelled"])
 
 
+@pytest.mark.slow
 def test_a_noisy_collections_labels_are_the_clean_expert_commands(env):
     noise = NoiseConfig(sigma=0.6, hold_s=0.5)
     seed, noisy = _successful(env, noise=noise)

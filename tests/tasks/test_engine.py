@@ -50,7 +50,8 @@ def _assert_same(a: dict[str, Any], b: dict[str, Any]) -> None:
 
 
 @pytest.mark.parametrize(("task", "pilot", "seeds", "world"), [
-    ("static", lambda: ExpertPilot(ExpertConfig()), [3, 2], False),
+    ("static", lambda: StraightPilot(), [3, 2], False),
+    pytest.param("static", lambda: ExpertPilot(ExpertConfig()), [3, 2], False, marks=pytest.mark.slow),
     pytest.param("occlusion", lambda: StraightPilot(), [0, 7, 1], True, marks=pytest.mark.slow),
     pytest.param("hiking", lambda: ForwardPilot("free", 2.0), [4, 5, 6], True, marks=pytest.mark.slow),
 ])
