@@ -2,10 +2,11 @@
 
 Counting the target's pixels (:mod:`causalnav.analysis.target_pixels`) says whether the cube is
 drawn at all; this probe asks whether the paper's conv head (or the keypoint head,
-``ProbeConfig.readout``), trained on the dataset's own frames, learns to *read* where it is, and whether it can read the expert's wanted direction from the same
-frame. For each quantity a fresh :class:`~causalnav.models.conv_head.ConvHead` with a small
-readout (linear 64, ReLU, linear 1) is trained frame by frame (no memory) on the train split and
-scored on the validation split, beside the best constant (the train split's median):
+``ProbeConfig.readout``), trained on the dataset's own frames, learns to *read* where it is, and
+whether it can read the expert's wanted direction from the same frame. For each quantity a fresh
+head (:func:`~causalnav.models.conv_head.make_conv_head`) with a small readout (linear 64, ReLU,
+linear 1) is trained frame by frame (no memory) on the train split and scored on the validation
+split, beside the best constant (the train split's median):
 
 - ``target bearing``: the target's azimuth from the heading, degrees (from the recorded state);
 - ``target elevation``: its angle above the horizontal, degrees;
@@ -62,10 +63,9 @@ class ProbeConfig:
         if self.epochs < 1 or self.batch_size < 1 or not self.lr > 0:
             raise ConfigError(f"probe epochs={self.epochs}, batch_size={self.batch_size} must be >= 1 "
                               f"and lr={self.lr} > 0")
-        from causalnav.models.conv_head import READOUTS
+        from causalnav.models.conv_head import check_readout
 
-        if self.readout not in READOUTS:
-            raise ConfigError(f"unknown readout {self.readout!r}; choose one of {', '.join(READOUTS)}")
+        check_readout(self.readout)
         if self.max_frames is not None and self.max_frames < 2:
             raise ConfigError(f"max_frames={self.max_frames} must be >= 2 (or None: every frame)")
 

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from causalnav.errors import ConfigError, check_fields
-from causalnav.models.conv_head import READOUTS, conv_output_shape
+from causalnav.models.conv_head import READOUTS, check_readout, conv_output_shape
 from causalnav.models.registry import get_model_spec
 
 __all__ = ["ModelConfig", "upgrade_model_dict"]
@@ -68,8 +68,7 @@ class ModelConfig:
         conv_output_shape(self.image_size)  # raises ConfigError when too small
         if not isinstance(self.feature_dim, int) or self.feature_dim < 1:
             raise ConfigError(f"feature_dim must be a positive int, got {self.feature_dim!r}")
-        if self.readout not in READOUTS:
-            raise ConfigError(f"unknown readout {self.readout!r}; choose one of {', '.join(READOUTS)}")
+        check_readout(self.readout)
         if not 0.0 <= float(self.feature_dropout) < 1.0:
             raise ConfigError(f"feature_dropout must be in [0, 1), got {self.feature_dropout!r}")
 

@@ -20,7 +20,7 @@ from torch import nn
 from causalnav.errors import ConfigError
 
 __all__ = ["CONV_LAYERS", "KEYPOINT_CHANNELS", "MIN_IMAGE_SIZE", "READOUTS", "ConvHead", "KeypointHead",
-           "conv_output_shape", "make_conv_head"]
+           "check_readout", "conv_output_shape", "make_conv_head"]
 
 #: (filters, kernel, stride) of the four conv layers (paper, "Network Architectures").
 CONV_LAYERS: tuple[tuple[int, int, int], ...] = ((16, 5, 3), (32, 3, 2), (64, 2, 2), (8, 2, 2))
@@ -30,6 +30,13 @@ CONV_LAYERS: tuple[tuple[int, int, int], ...] = ((16, 5, 3), (32, 3, 2), (64, 2,
 READOUTS: tuple[str, ...] = ("flatten", "keypoints")
 #: Channels of :class:`KeypointHead` (each gives one (x, y) keypoint).
 KEYPOINT_CHANNELS = 16
+
+
+def check_readout(readout: object) -> str:
+    """``readout`` if it is one of :data:`READOUTS`, else ``ConfigError`` naming them."""
+    if readout not in READOUTS:
+        raise ConfigError(f"unknown readout {readout!r}; choose one of {', '.join(READOUTS)}")
+    return str(readout)
 
 
 def _output_side(image_size: int) -> int:
@@ -152,8 +159,4 @@ class KeypointHead(nn.Module):
 
 def make_conv_head(image_size: int, readout: str = "flatten") -> ConvHead | KeypointHead:
     """The image encoder ``readout`` names (one of :data:`READOUTS`) for ``image_size`` px."""
-    if readout == "flatten":
-        return ConvHead(image_size)
-    if readout == "keypoints":
-        return KeypointHead(image_size)
-    raise ConfigError(f"unknown readout {readout!r}; choose one of {', '.join(READOUTS)}")
+    return {"flatten": ConvHead, "keypoints": KeypointHead}[check_readout(readout)](image_size)

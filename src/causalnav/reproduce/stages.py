@@ -91,6 +91,7 @@ def stage_analysis(plan: Any, view: Any) -> None:
     )
     from causalnav.analysis.causal_report import causal_report
     from causalnav.analysis.explain import explain
+    from causalnav.files import write_atomic
 
     items = analysis_items(plan)
     advance = view.stage("analysis", len(items), "items")
@@ -103,7 +104,8 @@ def stage_analysis(plan: Any, view: Any) -> None:
                     run[kind](config)
                 except NoTargetFramesError as err:  # e.g. hiking: its markers are rarely 4 px wide
                     out.mkdir(parents=True, exist_ok=True)
-                    (out / SKIPPED_FILE).write_text(f"Skipped: {err}\n")
+                    # atomic: the file marks the item done (:func:`_done`)
+                    write_atomic(out / SKIPPED_FILE, f"Skipped: {err}\n")
                     view.log(f"analysis: {kind} of {out.name} skipped: {err}")
         advance(1)
     view.done("analysis")
