@@ -157,3 +157,31 @@ def test_an_output_folder_of_another_dagger_run_is_refused(learner, tmp_path):
     _open_settings(make_plan(_config(learner, tmp_path / "out", rounds=3)))  # more rounds: the same run
     with pytest.raises(ConfigError, match=r"holds another DAgger run .*beta.*choose a new --out"):
         _open_settings(make_plan(_config(learner, tmp_path / "out", beta=0.9)))
+
+
+def test_the_rounds_retrain_on_the_runs_label_or_the_one_asked(learner, tmp_path):
+    # the learner learned expert labels: the rounds keep them, and the folder stores no label (as
+    # folders written before the option existed)
+    plan = make_plan(_config(learner, tmp_path / "a"))
+    assert plan.label == "expert" and "label" not in plan.identity()
+    target = make_plan(_config(learner, tmp_path / "b", label="target"))
+    assert target.label == "target" and target.identity()["label"] == "target"
+    with pytest.raises(ConfigError, match=r"--label 'displacement'.*expert, target"):
+        _config(learner, tmp_path, label="displacement")
+    # another label into the same folder is another run
+    from causalnav.dagger.loop import _open_settings
+
+    _open_settings(plan)
+    with pytest.raises(ConfigError, match=r"holds another DAgger run .*label"):
+        _open_settings(make_plan(_config(learner, tmp_path / "a", label="target")))
+
+
+@pytest.mark.slow
+def test_a_run_that_learned_target_labels_is_retrained_on_them(learner, tmp_path):
+    first = make_plan(_config(learner, tmp_path / "first", label="target", episodes=1))
+    data = fly_round(first, 1, str(learner))
+    run = train_round(first, 1, str(learner), [data])
+    config = json.loads((run / "config.json").read_text())["train"]
+    assert config["label"] == "target" and config["extra_data"] == [str(data)]
+    # a DAgger run started from that run continues with its label without being told
+    assert make_plan(_config(run, tmp_path / "second")).label == "target"

@@ -29,6 +29,8 @@ from causalnav.parallel import check_workers
 DAGGER_STREAM = 0xDA66
 #: The rule's name, stored with the run.
 RULE = "beta-mixing"
+#: The labels a round's flights can be retrained on.
+DAGGER_LABELS = ("expert", "target")
 
 
 def dagger_seed(seed: int, round_: int, slot: int, attempt: int) -> int:
@@ -60,6 +62,11 @@ class DaggerConfig:
         seed: seeds the flights (see the module docstring).
         beta, beta_decay, hold_s: the rule (see the module docstring).
         epochs: training epochs per round, warm-started from the previous round's weights.
+        label: what the rounds retrain on: ``"expert"`` (the shadow expert's command at each
+            flown state) or ``"target"`` (the straight line to the target from each flown
+            state, :func:`causalnav.data.labels.target_labels`); None: the run's own label
+            when it is one of these, else ``"expert"``. The learner's own motion
+            (``displacement``) is no label for its own states, so it is refused.
         time_limit_s: simulated seconds per flight.
         eval_trials, eval_seed, eval_cells: the evaluation of every round (and the baselines)
             through ``evaluate``; cells default to ``<task>-clear``.
@@ -83,6 +90,7 @@ class DaggerConfig:
     beta_decay: float = 0.5
     hold_s: float = 1.0
     epochs: int = 5
+    label: str | None = None
     time_limit_s: float = 30.0
     eval_trials: int = 20
     eval_seed: int = 777
@@ -102,6 +110,9 @@ class DaggerConfig:
         _positive_int("eval_trials", self.eval_trials, "--eval-trials")
         _positive_int("max_attempts", self.max_attempts, "--max-attempts")
         check_protocol(self.protocol)
+        if self.label is not None and self.label not in DAGGER_LABELS:
+            raise ConfigError(f"--label {self.label!r}; DAgger relabels the learner's states with one of "
+                              f"{', '.join(DAGGER_LABELS)} (its own motion is no label for them)")
         check_workers(self.workers)
         for name in ("seed", "eval_seed"):
             value = getattr(self, name)
@@ -124,7 +135,7 @@ class DaggerConfig:
         """What identifies the run's results (stored in ``dagger.json``; a resumed run must
         match): everything but the rounds (more may be added), workers, Ray and display."""
         d = asdict(self)
-        for key in ("rounds", "workers", "ray_address", "progress", "out"):
+        for key in ("rounds", "workers", "ray_address", "progress", "out", "label"):
             d.pop(key)
         d["eval_cells"] = list(self.eval_cells)
         d["rule"] = RULE

@@ -17,8 +17,9 @@ could not label are left out of the loss. Retraining is warm-started from the pr
 best weights (``epochs`` more epochs, the learning rate of the run it started from): a fresh
 start each round would cost the full training again for every round, on two cores the whole
 budget, and the aggregate data set already holds every earlier round's states. It trains on the
-expert dataset's training split plus every round's flights with the expert labels
-(``--label expert``), validated and tested on the expert dataset's held-out episodes.
+expert dataset's training split plus every round's flights with the expert's labels
+(``--label expert``; ``target``: the straight line to the target from every state, which a run
+trained on it continues with), validated and tested on the expert dataset's held-out episodes.
 
 Everything resumes: a slot's episode is written atomically and skipped when rerun, training
 resumes from its last checkpoint, evaluation from its records; the slots' contents depend only
@@ -35,7 +36,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from causalnav.dagger.config import RULE, DaggerConfig, dagger_seed
+from causalnav.dagger.config import DAGGER_LABELS, RULE, DaggerConfig, dagger_seed
 from causalnav.errors import ConfigError, DataError
 from causalnav.files import write_atomic
 from causalnav.parallel import run_jobs
@@ -64,12 +65,17 @@ class Plan:
     cells: tuple[str, ...]
     #: the expert dataset's task options (target size, start offset): the rounds fly them too
     task_options: dict[str, Any]
+    #: what the rounds retrain on (``DaggerConfig.label`` resolved against the run)
+    label: str = "expert"
 
     def identity(self) -> dict[str, Any]:
+        # the label and the task options are stored only when they differ from the defaults, so
+        # folders written before either existed still resume
         return {**self.config.identity(), "model": self.model, "task": self.task, "world": self.world,
                 "env_id": self.env_id, "image_size": self.image_size, "data": self.data,
                 "expert": self.expert, "eval_cells": list(self.cells),
-                **({"task_options": self.task_options} if self.task_options else {})}
+                **({"task_options": self.task_options} if self.task_options else {}),
+                **({"label": self.label} if self.label != "expert" else {})}
 
     def round_dir(self, k: int) -> Path:
         return self.config.out / f"round-{k}"
@@ -101,10 +107,14 @@ def make_plan(config: DaggerConfig) -> Plan:
     expert = dict(dataset.config.get("expert") or {})
     task = flight.task
     cells = config.eval_cells or (f"{task}-clear",)
-    return Plan(config=config, model=str(run.meta["model"]), train=dict(run.meta["train_config"]),
+    train = dict(run.meta["train_config"])
+    run_label = str(train.get("label", "displacement"))
+    label = config.label or (run_label if run_label in DAGGER_LABELS else "expert")
+    return Plan(config=config, model=str(run.meta["model"]), train=train,
                 task=task, world=ENV_WORLDS.get(env_id, env_id), env_id=env_id,
                 image_size=int(flight.image_size), data=str(Path(data).resolve()), expert=expert,
-                cells=tuple(cells), task_options=dict(dataset.config.get("task_options") or {}))
+                cells=tuple(cells), task_options=dict(dataset.config.get("task_options") or {}),
+                label=label)
 
 
 def _open_settings(plan: Plan) -> None:
@@ -251,7 +261,7 @@ def train_round(plan: Plan, k: int, learner: str, datasets: list[Path]) -> Path:
     c = plan.config
     base = {key: value for key, value in plan.train.items() if key in TrainConfig.__dataclass_fields__}
     config = TrainConfig.from_dict(base).replace(
-        data=plan.data, extra_data=tuple(str(d) for d in datasets), label="expert",
+        data=plan.data, extra_data=tuple(str(d) for d in datasets), label=plan.label,
         init_from=str(learner), epochs=c.epochs, out=str(plan.round_dir(k) / "runs"),
         progress_bar=c.progress)
     return train(config)
