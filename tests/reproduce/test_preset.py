@@ -76,10 +76,10 @@ def test_a_folder_written_before_the_new_keys_continues(tmp_path: Path) -> None:
     smoke = load_preset("smoke")
     (tmp_path / "r").mkdir()
     old = "\n".join(line for line in smoke.to_toml().splitlines()
-                    if not line.startswith(("noise", "start_yaw_offset", "target_size", "label", "rounds", "episodes = 10",
+                    if not line.startswith(("noise", "start_yaw_offset", "target_size", "label", "settings", "rounds", "episodes = 10",
                                             "beta", "hold", "[dagger]")) and "epochs = 2" not in line)
     (tmp_path / "r" / "preset.toml").write_text(old + "\n")
-    assert "[dagger]" not in old and "label" not in old
+    assert "[dagger]" not in old and "label" not in old and "settings" not in old
     check_out(tmp_path / "r", smoke)
 
 
@@ -120,3 +120,38 @@ def test_the_table4_preset_flies_every_cell_of_table4_for_every_family_under_bot
         assert {"expert", "straight", "forward"} <= set(config.pilots)
         task = config.cells[0].split("-")[0]  # occlusion cells are flown by the static runs
         assert all(f"/{'static' if task == 'occlusion' else task}-forest/" in r for r in runs)
+
+
+def test_model_settings_reach_every_run_and_are_checked(tmp_path: Path) -> None:
+    text = load_preset("smoke").to_toml().replace("settings = {}", 'settings = {readout = "keypoints"}')
+    mine = tmp_path / "mine.toml"
+    mine.write_text(text)
+    preset = load_preset(mine)
+    assert preset.train.settings == {"readout": "keypoints"}
+    mine.write_text(preset.to_toml())
+    assert load_preset(mine) == preset
+    mine.write_text(text.replace('readout = "keypoints"', 'readout = "pixels"'))
+    with pytest.raises(ConfigError, match=r"\[train\] settings .*model 'ncp'.*readout"):
+        load_preset(mine)
+    mine.write_text(text.replace('settings = {readout = "keypoints"}', "settings = 3"))
+    with pytest.raises(ConfigError, match=r"must be a table of model settings"):
+        load_preset(mine)
+
+
+@pytest.mark.slow
+def test_the_train_stage_builds_every_run_with_the_presets_model_settings(tmp_path: Path) -> None:
+    import json
+
+    from causalnav.data.synthetic import write_synthetic_dataset
+    from causalnav.reproduce.pipeline import LiveView, stage_train
+
+    text = load_preset("smoke").to_toml().replace("settings = {}", 'settings = {readout = "keypoints"}')
+    (tmp_path / "p.toml").write_text(text.replace('yaw = ["target", "velocity"]', 'yaw = ["velocity"]')
+                                     .replace('models = ["ncp", "cnn"]', 'models = ["cnn"]'))
+    plan = Plan.of(load_preset(tmp_path / "p.toml"), tmp_path / "out")
+    (dataset,) = plan.datasets
+    write_synthetic_dataset(dataset.path, episodes=4, length=40, image_size=32)
+    stage_train(plan, LiveView(False), devices=1, strategy=None)
+    (run,) = plan.runs
+    (config,) = run.root.glob("*/cnn/seed0/config.json")  # the synthetic frames' world names the folder
+    assert json.loads(config.read_text())["model"]["readout"] == "keypoints"

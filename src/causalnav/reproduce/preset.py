@@ -91,7 +91,10 @@ class DataStage:
 
 @dataclass(frozen=True)
 class TrainStage:
-    """Every model x seed on every dataset (the paper's protocol, sizes from here)."""
+    """Every model x seed on every dataset (the paper's protocol, sizes from here).
+
+    ``settings`` are the model settings of ``train --set`` for every model (a TOML inline table,
+    e.g. ``settings = { readout = "keypoints" }``)."""
 
     models: tuple[str, ...] = ("ncp", "cnn")
     seeds: tuple[int, ...] = (0,)
@@ -100,12 +103,17 @@ class TrainStage:
     stride: int = 8
     batch_size: int = 8
     label: str = "displacement"
+    settings: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         from causalnav.data.windows import check_label_kind
         from causalnav.models import MODEL_NAMES
 
         check_label_kind(self.label)
+        if not isinstance(self.settings, dict):
+            raise ConfigError(f"[train] settings = {self.settings!r} must be a table of model settings, "
+                              'e.g. settings = { readout = "keypoints" }')
+        object.__setattr__(self, "settings", dict(self.settings))
         object.__setattr__(self, "models", _strings("train", "models", self.models))
         for model in self.models:
             if model not in MODEL_NAMES:
@@ -213,6 +221,13 @@ class Preset:
             raise ConfigError(f"preset {self.name!r} has version {self.version!r}; this causalnav "
                               f"reads version {PRESET_VERSION}: start from a shipped preset")
         _positive("preset", "seed", self.seed, zero=True)
+        from causalnav.models.config import ModelConfig
+
+        for model in self.train.models:  # the settings must mean something to every model
+            try:
+                ModelConfig.create(model, self.data.image_size, **self.train.settings)
+            except ConfigError as err:
+                raise ConfigError(f"[train] settings {self.train.settings!r} for model {model!r}: {err}") from None
 
     @property
     def protocols(self) -> tuple[str, ...]:
@@ -238,6 +253,8 @@ def _toml(value: Any) -> str:
         return "[" + ", ".join(_toml(v) for v in value) + "]"
     if isinstance(value, bool):
         return "true" if value else "false"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k} = {_toml(v)}" for k, v in value.items()) + "}"
     return repr(value)
 
 
