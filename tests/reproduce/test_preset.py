@@ -14,7 +14,8 @@ from causalnav.reproduce.pipeline import Plan, check_out
 @pytest.mark.parametrize("name", PRESET_NAMES)
 def test_shipped_presets_load_and_round_trip(name: str, tmp_path: Path) -> None:
     preset = load_preset(name)
-    assert preset.name == name and preset.protocols == ("paper", "free")
+    # every shipped preset flies the free protocol; recover has no paper-protocol data
+    assert preset.name == name and preset.protocols == (("free",) if name == "recover" else ("paper", "free"))
     copy = tmp_path / "mine.toml"
     copy.write_text(preset.to_toml())
     assert load_preset(copy) == preset
@@ -155,3 +156,10 @@ def test_the_train_stage_builds_every_run_with_the_presets_model_settings(tmp_pa
     (run,) = plan.runs
     (config,) = run.root.glob("*/cnn/seed0/config.json")  # the synthetic frames' world names the folder
     assert json.loads(config.read_text())["model"]["readout"] == "keypoints"
+
+
+def test_the_recover_preset_is_the_recipe_that_flies() -> None:
+    p = load_preset("recover")
+    assert (p.data.episodes, p.data.image_size, p.data.target_size, p.data.noise) == (300, 64, 1.0, 0.5)
+    assert p.train.label == "target" and p.train.settings == {"readout": "keypoints"}
+    assert set(p.evaluate.cells) == {"static-clear", "static-detour-clear"} and p.evaluate.trials == 50

@@ -9,7 +9,7 @@ import typer
 
 
 def reproduce_command(
-    preset: Annotated[str, typer.Option(help="smoke (minutes), quick (under an hour on 2 cores), table4 (all ten Table 4 cells, five families; about 2 h on 2 cores), paper (the paper's sizes), or a preset file.")] = "smoke",
+    preset: Annotated[str, typer.Option(help="smoke (minutes), quick (under an hour on 2 cores), table4 (all ten Table 4 cells, five families; about 2 h on 2 cores), recover (the recipe that flies by sight under free; about 1 h 15 min), paper (the paper's sizes), or a preset file.")] = "smoke",
     out: Annotated[Path, typer.Option("--out", "-o", help="Results folder; rerun the same command to continue an interrupted run.")] = Path("results"),
     ray_address: Annotated[str | None, typer.Option(help="Collect and evaluate on Ray: 'local' or a cluster address.")] = None,
     devices: Annotated[int, typer.Option(help="Training devices (more than 1: data-parallel).")] = 1,

@@ -27,7 +27,7 @@ else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
 PRESET_VERSION = 1
-PRESET_NAMES = ("smoke", "quick", "table4", "paper")
+PRESET_NAMES = ("smoke", "quick", "table4", "paper", "recover")
 #: The protocol each recording yaw rule is flown under.
 PROTOCOL_OF_YAW = {"target": "paper", "velocity": "free"}
 
