@@ -249,3 +249,33 @@ def test_frames_do_not_depend_on_the_rasteriser_thread_count(tmp_path: Path) -> 
         subprocess.run([sys.executable, str(script), str(out)], check=True, env=env, timeout=300)
         outs.append(np.load(out))
     assert all(np.array_equal(outs[0][k], outs[1][k]) for k in outs[0])
+
+
+def test_the_drone_parts_its_camera_cannot_see_are_left_out_and_those_it_sees_are_drawn() -> None:
+    """The forward camera sees none of the drone's own parts: all its visual geoms are left out of
+    every frame. A camera mounted 1 m behind the hull sees the hull: it is kept, and its culled
+    frames still equal the unculled ones (the hull in them)."""
+    from causalnav.sim.drone import DroneConfig
+
+    env = gym.make(DEFAULT_ENV_IDS["forest"], image_size=64)
+    env.reset(seed=0, options={"world_seed": 5})
+    u = env.unwrapped
+    body = u.model.cam_bodyid[u.camera.camera_id]
+    visual = np.nonzero((u.model.geom_bodyid == body) & (u.model.geom_group == 2))[0]
+    assert len(visual) >= 5 and set(u.camera.culler.own_ids) == set(visual)
+    env.close()
+    behind = DroneConfig(camera_offset=(-1.0, 0.0, 0.15))
+    culled, plain = (gym.make(DEFAULT_ENV_IDS["forest"], image_size=64, cull=c, drone=behind) for c in (True, False))
+    try:
+        for env in (culled, plain):
+            env.reset(seed=0, options={"world_seed": 5})
+        u = culled.unwrapped
+        hull = u.model.geom("drone_hull").id
+        assert hull not in u.camera.culler.own_ids
+        frames = [e.unwrapped.render_frame(segmentation=True) for e in (culled, plain)]
+        assert (frames[0].seg == hull).any()  # the hull shows
+        np.testing.assert_array_equal(frames[0].rgb, frames[1].rgb)
+        np.testing.assert_array_equal(frames[0].seg, frames[1].seg)
+    finally:
+        culled.close()
+        plain.close()

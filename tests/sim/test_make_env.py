@@ -44,16 +44,31 @@ def test_unknown_worlds_name_the_known_ones_and_the_default_limit_is_30_s() -> N
         env.close()
 
 
-def test_cached_env_keeps_one_env_per_process() -> None:
+def test_cached_env_keeps_the_last_envs_and_shares_their_worlds() -> None:
+    """The same arguments give the same env; other arguments a second env kept beside it, on a
+    copy of the same compiled world (changing one model leaves the other alone); past
+    ``CACHED_ENVS`` the least recently used env is closed."""
+    from causalnav.sim.registry import CACHED_ENVS
+
     close_cached_env()
     try:
         a = cached_env("forest", task="static", image_size=32, max_steps=20)
         assert cached_env("causalnav/Forest-v1", task="static", image_size=32, max_steps=20) is a
-        a.reset(seed=0)
+        a.reset(seed=0, options={"world_seed": 4})
         assert a.unwrapped.model is not None
-        b = cached_env("forest", task="hiking", image_size=32, max_steps=20)
+        b = cached_env("forest", task="hiking", image_size=64, max_steps=20)
         assert b is not a and b.unwrapped.task.name == "hiking"
-        assert a.unwrapped.model is None  # the previous one was closed
+        b.reset(seed=0, options={"world_seed": 4})
+        assert a.unwrapped.model is not None  # still open
+        assert b.unwrapped.world is a.unwrapped.world  # built once
+        assert b.unwrapped.model is not a.unwrapped.model
+        np.testing.assert_array_equal(b.unwrapped.model.geom_size, a.unwrapped.model.geom_size)
+        before = a.unwrapped.model.geom_size[0].copy()
+        b.unwrapped.model.geom_size[0] += 1.0
+        np.testing.assert_array_equal(a.unwrapped.model.geom_size[0], before)
+        others = [cached_env("forest", task="static", image_size=32, max_steps=21 + k) for k in range(CACHED_ENVS - 1)]
+        assert a.unwrapped.model is None  # the least recently used was closed
+        assert b.unwrapped.model is not None and all(o.unwrapped is not None for o in others)
         with pytest.raises(ConfigError, match="task name"):
             cached_env("forest", task=b.unwrapped.task)  # type: ignore[arg-type]
     finally:

@@ -4,8 +4,8 @@
 `mujoco.MjrContext` and a `mujoco.MjvScene`, and reuses its buffers between frames. Geom groups 3
 (hidden primitives) and 4 (drone collision box) are not drawn; anti-aliasing and shadows are off, so
 the same state gives the same frame, bit for bit. With ``cull=True`` (the default) each frame leaves
-out the static visuals that lie wholly outside the view (`causalnav.sim.culling`), which changes no
-pixel of RGB, depth or segmentation.
+out the static visuals that lie wholly outside the view and the parts of the camera's own body that
+never show in it (`causalnav.sim.culling`), which changes no pixel of RGB, depth or segmentation.
 """
 
 from __future__ import annotations
@@ -74,7 +74,8 @@ class CameraRenderer:
         self._depth_c = 0.5 * (far + near) / (far - near) - 0.5
         self._depth_dc = far * near / (far - near)
         self.near, self.far = near, far
-        self.culler: FrustumCuller | None = FrustumCuller(model, camera_id, near) if cull else None
+        drawn = tuple(g for g in range(mujoco.mjNGROUP) if g not in (*hidden_groups, CULLED_GROUP))
+        self.culler: FrustumCuller | None = FrustumCuller(model, camera_id, near, drawn) if cull else None
 
     @property
     def closed(self) -> bool:

@@ -12,6 +12,7 @@ mujoco, the envs nor the AirSim client (entry points are strings).
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
@@ -93,7 +94,9 @@ def make_env(world: str, *, task: str | Task | None = None, weather: Any = "Clea
                     task=task, **extra)
 
 
-_CACHED: dict[tuple[Any, ...], gym.Env[dict[str, Any], Any]] = {}
+#: Envs :func:`cached_env` keeps per process.
+CACHED_ENVS = 4
+_CACHED: OrderedDict[tuple[Any, ...], gym.Env[dict[str, Any], Any]] = OrderedDict()
 
 
 def cached_env(world: str, *, task: str | None = None, weather: str = "Clear-v0",
@@ -103,10 +106,12 @@ def cached_env(world: str, *, task: str | None = None, weather: str = "Clear-v0"
     """:func:`make_env` kept for this process: the same arguments give the same env object, so
     a worker flying many episodes builds the renderer once (building costs more than a reset).
 
-    One env is kept: asking for another closes the previous one. ``task`` is a registered name
-    here (the env's task object is reused across episodes: every task resets itself, and the
-    engine tests check that an episode does not depend on those flown before it);
-    ``task_options`` change fields of its config (:func:`causalnav.tasks.protocol.make_task`).
+    The last :data:`CACHED_ENVS` envs are kept (an evaluation worker flies pilots at several image
+    sizes and cells in turn); asking for one more closes the least recently used. Their worlds
+    are compiled once for the process (`causalnav.sim.scene.SceneCache`). ``task`` is a
+    registered name here (the env's task object is reused across episodes: every task resets
+    itself, and the engine tests check that an episode does not depend on those flown before
+    it); ``task_options`` change fields of its config (:func:`causalnav.tasks.protocol.make_task`).
     """
     if task is not None and not isinstance(task, str):
         from causalnav.errors import ConfigError
@@ -114,23 +119,29 @@ def cached_env(world: str, *, task: str | None = None, weather: str = "Clear-v0"
         raise ConfigError(f"cached_env takes a task name, not {task!r}; use make_env for task objects")
     options = tuple(sorted((task_options or {}).items()))
     key = (env_id_for(world), task, str(weather), float(intensity), int(image_size), max_steps, options)
-    if key not in _CACHED:
-        close_cached_env()
-        made: Any = task
-        if task is not None and options:
-            from causalnav.tasks.protocol import make_task
+    if key in _CACHED:
+        _CACHED.move_to_end(key)
+        return _CACHED[key]
+    while len(_CACHED) >= CACHED_ENVS:
+        _CACHED.popitem(last=False)[1].close()
+    made: Any = task
+    if task is not None and options:
+        from causalnav.tasks.protocol import make_task
 
-            made = make_task(task, dict(options))
-        _CACHED[key] = make_env(key[0], task=made, weather=weather, intensity=intensity,
-                                image_size=image_size, max_steps=max_steps)
+        made = make_task(task, dict(options))
+    _CACHED[key] = make_env(key[0], task=made, weather=weather, intensity=intensity,
+                            image_size=image_size, max_steps=max_steps)
     return _CACHED[key]
 
 
 def close_cached_env() -> None:
-    """Close the env :func:`cached_env` keeps (if any)."""
+    """Close the envs :func:`cached_env` keeps (if any) and drop the process's compiled worlds."""
+    from causalnav.sim.scene import clear_shared_worlds
+
     for env in _CACHED.values():
         env.close()
     _CACHED.clear()
+    clear_shared_worlds()
 
 
 def check_workers_for(env_id: str, workers: int) -> None:

@@ -8,6 +8,7 @@ compiles it. The camera's near/far planes are the world's (`World.add_to` sets t
 
 from __future__ import annotations
 
+import copy
 import ctypes
 import ctypes.util
 import gc
@@ -23,6 +24,8 @@ from causalnav.sim.markers import MarkerConfig, add_markers
 
 #: Smallest offscreen buffer, so a 256 px camera can always render the scene (preview, benchmark).
 MIN_OFFSCREEN_PX = 256
+#: Compiled worlds this process keeps for every env (see :class:`SceneCache`).
+SHARED_WORLDS = 2
 
 
 class SceneWorld(Protocol):
@@ -71,8 +74,24 @@ def release_memory() -> None:
             libc.malloc_trim(0)
 
 
+#: The compiled worlds of this process, shared by all its envs: key -> (World, pristine Scene).
+_BUILT: OrderedDict[tuple[Any, ...], tuple[Any, Scene]] = OrderedDict()
+
+
+def clear_shared_worlds() -> None:
+    """Drop the compiled worlds this process shares between its envs."""
+    _BUILT.clear()
+    release_memory()
+
+
 class SceneCache:
     """The last `size` compiled (World, Scene) pairs by world seed, built on demand.
+
+    Building a world and compiling it takes most of a second; the envs of one process (an
+    evaluation worker flies pilots at several image sizes, tasks and weathers, one env each) build
+    each world once: the compiled scene is kept for the process (the last :data:`SHARED_WORLDS`)
+    and every env gets its own copy of the model (about 20 ms), so that what one env sets on its
+    model (a marker's size) never reaches another.
 
     Args:
         kind: world kind; world_kwargs: extra `WorldSpec` fields; the rest as for `compile_scene`.
@@ -85,15 +104,32 @@ class SceneCache:
         self.max_image_size, self.merged, self.size = max_image_size, merged, size
         self._entries: OrderedDict[int, tuple[Any, Scene]] = OrderedDict()
 
-    def get(self, world_seed: int) -> tuple[Any, Scene]:
-        """(World, Scene) of `world_seed`, from the cache or freshly built (evicting the oldest)."""
+    def _key(self, world_seed: int) -> tuple[Any, ...]:
+        fields = tuple(sorted((k, repr(v)) for k, v in self.world_kwargs.items()))
+        return (self.kind, fields, int(world_seed), self.drone, self.markers,
+                max(int(self.max_image_size), MIN_OFFSCREEN_PX), self.merged)
+
+    def _shared(self, world_seed: int) -> tuple[Any, Scene]:
         from causalnav.worlds import WorldSpec, build_world
 
+        key = self._key(world_seed)
+        if key in _BUILT:
+            _BUILT.move_to_end(key)
+            return _BUILT[key]
+        world = build_world(WorldSpec(kind=self.kind, seed=world_seed, **self.world_kwargs))
+        scene = compile_scene(world, self.drone, self.markers, self.max_image_size, merged=self.merged)
+        _BUILT[key] = (world, scene)
+        while len(_BUILT) > SHARED_WORLDS:
+            _BUILT.popitem(last=False)
+        return world, scene
+
+    def get(self, world_seed: int) -> tuple[Any, Scene]:
+        """(World, Scene) of `world_seed`, from the cache or freshly built (evicting the oldest)."""
         if world_seed in self._entries:
             self._entries.move_to_end(world_seed)
             return self._entries[world_seed]
-        world = build_world(WorldSpec(kind=self.kind, seed=world_seed, **self.world_kwargs))
-        scene = compile_scene(world, self.drone, self.markers, self.max_image_size, merged=self.merged)
+        world, pristine = self._shared(world_seed)
+        scene = Scene(model=copy.copy(pristine.model), drone=pristine.drone)
         self._entries[world_seed] = (world, scene)
         while len(self._entries) > self.size:
             self._entries.popitem(last=False)
@@ -101,6 +137,6 @@ class SceneCache:
         return world, scene
 
     def clear(self) -> None:
-        """Drop every cached world."""
+        """Drop every world this cache holds (the process's shared ones stay)."""
         self._entries.clear()
         release_memory()
