@@ -73,3 +73,30 @@ def test_cached_env_keeps_the_last_envs_and_shares_their_worlds() -> None:
             cached_env("forest", task=b.unwrapped.task)  # type: ignore[arg-type]
     finally:
         close_cached_env()
+
+
+def test_an_env_without_camera_flies_the_same_and_renders_on_demand() -> None:
+    """``camera=False``: the same states, rewards and infos step for step, observation frames all
+    zeros; ``render_frame`` still renders the same frame as the env with the camera on."""
+    from causalnav.sim.registry import renders_on_demand
+
+    assert renders_on_demand("forest") and renders_on_demand("causalnav/Neighborhood-v0")
+    assert not renders_on_demand("airsim")
+    envs = [make_env("forest", task="static", image_size=32, max_steps=40, camera=c) for c in (True, False)]
+    try:
+        (seen, _), (blind, _) = (e.reset(seed=5) for e in envs)
+        assert seen["image"].any() and not blind["image"].any() and not blind["depth"].any()
+        for k in range(40):
+            action = np.array([1.5, 0.2 * np.sin(k), 0.1, 0.05 * k], np.float32)
+            (a, ra, ta, ua, ia), (b, rb, tb, ub, ib) = (e.step(action) for e in envs)
+            np.testing.assert_array_equal(a["state"], b["state"])
+            assert (ra, ta, ua) == (rb, tb, ub) and ia.keys() == ib.keys()
+            assert not b["image"].any()
+            if ta or ua:
+                break
+        fa, fb = (e.unwrapped.render_frame() for e in envs)
+        np.testing.assert_array_equal(fa.rgb, fb.rgb)
+        assert fa.rgb.any()
+    finally:
+        for e in envs:
+            e.close()

@@ -3,7 +3,9 @@
 A trial is the first of its attempts whose task could be placed (:func:`fly_attempts` with
 :func:`~causalnav.tasks.engine.placed`): an attempt with no valid scenario in its world and start
 does not count, and the next one flies instead, for every pilot alike. Each worker process keeps
-one env (:func:`causalnav.sim.registry.cached_env`) and one pilot per spec, reused across trials.
+its envs (:func:`causalnav.sim.registry.cached_env`) and one pilot per spec, reused across trials;
+the pilots that never read the image (:data:`~causalnav.pilots.WEATHER_BLIND`) fly an env that
+renders no frames, except in the flights recorded as videos.
 Records do not depend on the number of workers or on Ray: every trial is flown alone, with one
 torch thread.
 """
@@ -40,15 +42,19 @@ def fly_trial(job: TrialJob) -> dict[str, Any]:
     import torch
 
     from causalnav.data.record import EpisodeRecorder
+    from causalnav.pilots import WEATHER_BLIND
     from causalnav.sim.contract import CONTROL_RATE_HZ
-    from causalnav.sim.registry import cached_env
+    from causalnav.sim.registry import cached_env, renders_on_demand
     from causalnav.tasks.engine import fly_attempts, fly_episode, placed
 
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # the same numbers whatever the number of workers
     try:
+        # a pilot that never reads the image flies without frames, unless its flight is recorded
+        camera = job.video or job.pilot not in WEATHER_BLIND or not renders_on_demand(job.env_id)
         env = cached_env(job.env_id, task=job.task, weather=job.weather, image_size=job.image_size,
-                         max_steps=round(job.time_limit_s * CONTROL_RATE_HZ), task_options=job.task_options)
+                         max_steps=round(job.time_limit_s * CONTROL_RATE_HZ), task_options=job.task_options,
+                         camera=camera)
         pilot = _pilot(job.pilot, job.protocol)
         # a backend without procedural worlds (AirSim) has one map: the seed places the start
         procedural = bool(env.unwrapped.procedural_world)

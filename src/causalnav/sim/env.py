@@ -62,6 +62,8 @@ class CausalNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             ``world_kwargs["tile_size"]`` is set; False: one geom per object).
         cull: leave out of each frame the static visuals outside the camera's view (the same
             pixels, bit for bit, for less work); False draws every geom (the reference).
+        camera: False renders no observation: ``image`` and ``depth`` are all zeros, for pilots
+            that never read them (the expert, the blind baselines); ``render_frame`` still renders.
         start_height: (low, high) start altitude range in m.
         start_clearance: free radius around the start position in m.
         render_mode: None or "rgb_array" (`render()` returns the clear camera image).
@@ -74,7 +76,7 @@ class CausalNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     def __init__(self, world: str = "forest", image_size: int = 128, task: str | Task | None = None,
                  drone: DroneConfig | None = None, lidar: LidarConfig | None = None,
                  markers: MarkerConfig | None = None, world_kwargs: dict[str, Any] | None = None,
-                 merged: bool = True, cull: bool = True, start_height: tuple[float, float] = (1.5, 3.0),
+                 merged: bool = True, cull: bool = True, camera: bool = True, start_height: tuple[float, float] = (1.5, 3.0),
                  start_clearance: float = 1.5, render_mode: str | None = None) -> None:
         from causalnav.worlds import WORLD_KINDS, WorldSpec
 
@@ -93,6 +95,7 @@ class CausalNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         WorldSpec(kind=world, seed=0, **self.world_kwargs)  # validate the fields now
         self.merged = bool(merged)
         self.cull = bool(cull)
+        self.camera_on = bool(camera)
         lo, hi = (float(v) for v in start_height)
         if not 0.3 <= lo <= hi:
             raise ConfigError(f"start_height={start_height!r} must be (low, high) m with 0.3 <= low <= high")
@@ -398,11 +401,16 @@ class CausalNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
 
     def _observation(self) -> dict[str, np.ndarray]:
         assert self._camera is not None and self.data is not None
-        frame = self._camera.render(self.data)
+        n = self.image_size
+        if self.camera_on:
+            frame = self._camera.render(self.data)
+            image, depth = frame.rgb, frame.depth
+        else:
+            image, depth = np.zeros((n, n, 3), np.uint8), np.zeros((n, n), np.float32)
         d = self.data
         h = self._scene.drone  # type: ignore[union-attr]
         state = np.concatenate([d.qpos[h.qpos_adr:h.qpos_adr + 7], d.qvel[h.qvel_adr:h.qvel_adr + 6]])
-        return {"image": frame.rgb, "depth": frame.depth, "state": state.astype(np.float32)}
+        return {"image": image, "depth": depth, "state": state.astype(np.float32)}
 
     def _info(self) -> dict[str, Any]:
         d = self.data
