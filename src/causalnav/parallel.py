@@ -5,6 +5,11 @@ process; more use a ``ProcessPoolExecutor`` with the "spawn" context (no fork of
 holds an OpenGL context); ``ray_address`` runs them as Ray tasks instead: ``"local"`` starts a
 Ray instance on this machine, anything else is a cluster address (``ray.init(address=...)``).
 Results carry their own job index, so the order of completion never matters to the caller.
+
+Starting a worker costs seconds (Python, torch and MuJoCo imports, then its first world), and a
+worker's caches (its envs, compiled worlds and pilots) pay off over many jobs: within
+:func:`worker_pool`, every :func:`run_jobs` call with that number of workers sends its jobs to the
+same processes (a pipeline stage that evaluates cell after cell starts its workers once).
 """
 
 from __future__ import annotations
@@ -12,6 +17,7 @@ from __future__ import annotations
 import multiprocessing
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from contextlib import contextmanager
 from typing import Any, TypeVar
 
 from causalnav.errors import ConfigError
@@ -21,6 +27,8 @@ R = TypeVar("R")
 
 #: Most worker processes one machine is asked for.
 MAX_WORKERS = 256
+#: The pool :func:`worker_pool` holds open: (number of workers, pool).
+_POOL: list[tuple[int, ProcessPoolExecutor]] = []
 
 
 def check_workers(workers: object) -> int:
@@ -41,18 +49,44 @@ def run_jobs(fn: Callable[[J], R], jobs: Sequence[J], workers: int = 1,
         for job in jobs:
             yield fn(job)
         return
-    ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx,
-                             initializer=_one_render_thread) as pool:
-        pending: set[Future[R]] = {pool.submit(fn, job) for job in jobs}
+    if _POOL and _POOL[-1][0] == workers:
+        yield from _submit(_POOL[-1][1], fn, jobs)
+        return
+    with _new_pool(min(workers, len(jobs))) as pool:
+        yield from _submit(pool, fn, jobs)
+
+
+@contextmanager
+def worker_pool(workers: int) -> Iterator[None]:
+    """Within the block, :func:`run_jobs` with ``workers`` processes reuses one pool of them
+    (started on entry, shut down on exit); other worker counts and Ray are not affected."""
+    workers = check_workers(workers)
+    if workers == 1:
+        yield
+        return
+    with _new_pool(workers) as pool:
+        _POOL.append((workers, pool))
         try:
-            while pending:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for fut in done:
-                    yield fut.result()
+            yield
         finally:
-            for fut in pending:
-                fut.cancel()
+            _POOL.pop()
+
+
+def _new_pool(workers: int) -> ProcessPoolExecutor:
+    return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_one_render_thread)
+
+
+def _submit(pool: ProcessPoolExecutor, fn: Callable[[J], R], jobs: Sequence[J]) -> Iterator[R]:
+    pending: set[Future[R]] = {pool.submit(fn, job) for job in jobs}
+    try:
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in done:
+                yield fut.result()
+    finally:
+        for fut in pending:
+            fut.cancel()
 
 
 def _one_render_thread() -> None:

@@ -233,3 +233,22 @@ def test_pilots_that_do_not_look_fly_once_for_every_weather_and_protocol(tmp_pat
         fog = table.entries[(protocol, "forest", "static-fog", "expert")]
         assert fog.records == clear.records and fog.shared == "weather" and fog.text().endswith("†")
     assert table.entries[("free", "forest", "static-fog", "forward")].shared == "weather"
+
+
+@pytest.mark.slow
+def test_several_configs_at_once_give_the_records_of_one_at_a_time(baselines: Path, tmp_path: Path) -> None:
+    """``evaluate_all``: both protocols' trials as one set on 2 workers, the protocol-free
+    baseline's folder flown once for both and standing for both; the records are those of the
+    configs evaluated one after the other (the ``baselines`` fixture)."""
+    from causalnav.evaluation import evaluate_all
+
+    configs = [EvalConfig(pilots=("straight", "forward"), protocol=p, trials=3, out=tmp_path, workers=2,
+                          progress=False) for p in ("paper", "free")]
+    flown: list[dict] = []
+    evaluate_all(configs, on_record=flown.append)
+    assert len(flown) == 9  # straight once (protocol-free), forward under each protocol
+    for pilot, protocol in (("straight", "paper"), ("forward", "paper"), ("forward", "free")):
+        before = read_records(cell(baselines, pilot, protocol))
+        assert read_records(cell(tmp_path, pilot, protocol)) == {k: before[k] for k in range(3)}
+    settings = json.loads((cell(tmp_path, "straight") / "settings.json").read_text())
+    assert settings["protocols_for"] == ["free", "paper"]

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from causalnav.evaluation.cells import CELL_SETS, PAPER_CELLS, EvalCell, resolve_cells
 from causalnav.evaluation.config import EvalConfig, trial_seeds
-from causalnav.evaluation.evaluate import evaluate
+from causalnav.evaluation.evaluate import evaluate, evaluate_all
 from causalnav.evaluation.folders import read_records
 from causalnav.pilots import (
     BASELINES,
@@ -29,6 +29,7 @@ __all__ = [
     "PolicyPilot",
     "StraightPilot",
     "evaluate",
+    "evaluate_all",
     "make_pilot",
     "read_records",
     "resolve_cells",

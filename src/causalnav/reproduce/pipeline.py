@@ -304,23 +304,24 @@ def stage_validation(plan: Plan, view: LiveView) -> list[Path]:
 
 
 def stage_evaluate(plan: Plan, view: LiveView, ray_address: str | None) -> None:
-    from causalnav.evaluation import evaluate, read_records
+    from causalnav.evaluation import read_records
     from causalnav.evaluation.cells import resolve_cells
-    from causalnav.evaluation.evaluate import cell_folder, resolve_pilot
+    from causalnav.evaluation.evaluate import cell_folder, evaluate_all, flown_as, resolve_pilot
 
     configs = plan.evaluations(ray_address)
-    total = sum(len(c.pilots) * c.trials for c in configs)
-    advance = view.stage("evaluate", total, "trials")
-    for config in configs:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # the protocol/task matches by construction here
-            cell = resolve_cells(config.cells)[0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the protocol/task matches by construction here
+        folders: dict[Path, int] = {}  # each folder once: a protocol-free baseline serves both protocols
+        for config in configs:
             for spec in config.pilots:
+                protocol, cell = flown_as(spec, config.protocol, resolve_cells(config.cells)[0])
                 pilot = resolve_pilot(spec, None, config.protocol)
-                folder = cell_folder(config.out, pilot, config.protocol, config.world_kind, cell,
-                                     config.intervention)
-                advance(min(len(read_records(folder)), config.trials))
-            evaluate(config, on_record=lambda _r: advance(1))
+                folders.setdefault(cell_folder(config.out, pilot, protocol, config.world_kind, cell,
+                                               config.intervention), config.trials)
+        advance = view.stage("evaluate", sum(folders.values()), "trials")
+        advance(sum(min(len(read_records(f)), n) for f, n in folders.items()))
+        # every cell's trials at once: the workers never wait for the last trial of a cell
+        evaluate_all(configs, on_record=lambda _r: advance(1))
     view.done("evaluate")
 
 
@@ -372,6 +373,7 @@ def reproduce(preset: Preset, out: Path, *, ray_address: str | None = None, devi
     seconds of each stage. A stage that fails stops the run with its error; what finished stays."""
     import logging
 
+    from causalnav.parallel import worker_pool
     from causalnav.reproduce.stages import stage_analysis, stage_report
 
     out = Path(out)
@@ -390,16 +392,16 @@ def reproduce(preset: Preset, out: Path, *, ray_address: str | None = None, devi
         q.setLevel(logging.WARNING)
     try:
         with LiveView(progress) as view:
-            with timings.stage("collect"):
+            with timings.stage("collect"), worker_pool(preset.data.workers):  # one start per stage
                 stage_collect(plan, view, ray_address)
             with timings.stage("train"):
                 stage_train(plan, view, devices, strategy)
             with timings.stage("validation"):
                 stage_validation(plan, view)
-            with timings.stage("evaluate"):
+            with timings.stage("evaluate"), worker_pool(preset.evaluate.workers):
                 stage_evaluate(plan, view, ray_address)
-            with timings.stage("dagger"):  # 0 s when the preset has no [dagger] rounds
-                stage_dagger(plan, view, ray_address)
+            with timings.stage("dagger"), worker_pool(preset.evaluate.workers if dagger_configs(plan) else 1):
+                stage_dagger(plan, view, ray_address)  # 0 s when the preset has no [dagger] rounds
             with timings.stage("analysis"):
                 stage_analysis(plan, view)
             with timings.stage("report"):

@@ -1,0 +1,28 @@
+"""``causalnav.parallel``: jobs on worker processes, and a pool kept open across calls."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from causalnav.errors import ConfigError
+from causalnav.parallel import run_jobs, worker_pool
+
+SELF = ["/proc/self"] * 8  # os.readlink("/proc/self") is the pid of the process that runs it
+
+
+def test_within_a_worker_pool_every_call_runs_on_the_same_processes() -> None:
+    with worker_pool(2):
+        first = set(run_jobs(os.readlink, SELF, workers=2))
+        second = set(run_jobs(os.readlink, SELF, workers=2))
+        alone = set(run_jobs(os.readlink, SELF, workers=1))  # another count: not the pool's
+    assert len(first | second) <= 2 and str(os.getpid()) not in first | second
+    assert alone == {str(os.getpid())}
+    fresh = set(run_jobs(os.readlink, SELF, workers=2))  # after the block: new processes
+    assert not fresh & (first | second)
+
+
+def test_a_worker_pool_takes_a_valid_worker_count() -> None:
+    with pytest.raises(ConfigError, match=r"workers=0"), worker_pool(0):
+        pass
