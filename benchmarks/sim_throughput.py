@@ -137,6 +137,55 @@ def culling_rates(world: str, size: int, seconds: float, rounds: int, seed: int,
     return out
 
 
+def render_breakdown(world: str, size: int, states: int, seed: int) -> dict[str, float]:
+    """Median ms of one culled frame (draw + read) over random states, and of the same frame with
+    parts left out, measured alternately per state: where a frame's time goes, and what the
+    optional level of detail could win at most (every tile farther than 25 or 40 m left out)."""
+    import mujoco
+
+    from causalnav.sim.culling import CULLED_GROUP, STATIC_VISUAL_GROUP
+
+    env = gym.make(DEFAULT_ENV_IDS[world], image_size=size, cull=True)
+    env.reset(seed=seed)
+    u = env.unwrapped
+    cam = u.camera  # type: ignore[attr-defined]
+    culler, model = cam.culler, u.model  # type: ignore[attr-defined]
+    reach = np.linalg.norm(culler.half_axes, axis=2).sum(axis=1)  # a bound on each box's radius
+    times: dict[str, list[float]] = {k: [] for k in ("culled", "unculled", "no_world", "no_sky_no_world",
+                                                     "near_40m", "near_25m", "drone_drawn")}
+    for position, yaw in random_states(env, states, seed + 1):
+        pose(env, position, yaw)
+        pos, rot = cam.pose(u.data)  # type: ignore[attr-defined]
+        keep = culler.visible(pos, rot)
+        far = np.linalg.norm(culler.centres - pos, axis=1) - reach
+        hide = {"culled": ~keep, "unculled": np.zeros_like(keep), "no_world": np.ones_like(keep),
+                "no_sky_no_world": np.ones_like(keep), "near_40m": ~keep | (far > 40.0),
+                "near_25m": ~keep | (far > 25.0), "drone_drawn": ~keep}
+
+        def draw(name: str, hide: dict[str, np.ndarray] = hide) -> None:
+            groups = model.geom_group
+            groups[culler.geom_ids[hide[name]]] = CULLED_GROUP
+            if name != "drone_drawn" and name != "unculled":
+                groups[culler.own_ids] = CULLED_GROUP
+            cam._update_scene(u.data)  # type: ignore[attr-defined]
+            groups[culler.geom_ids] = STATIC_VISUAL_GROUP
+            groups[culler.own_ids] = 2
+            cam._scene.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = int(name != "no_sky_no_world")  # type: ignore[attr-defined]
+            mujoco.mjr_render(cam._rect, cam._scene, cam._ctx)  # type: ignore[attr-defined]
+            mujoco.mjr_readPixels(cam._rgb, cam._zbuf, cam._rect, cam._ctx)  # type: ignore[attr-defined]
+
+        for name in times:
+            draw(name)
+            runs = []
+            for _ in range(5):
+                start = time.perf_counter()
+                draw(name)
+                runs.append(time.perf_counter() - start)
+            times[name].append(1000.0 * statistics.median(runs))
+    env.close()
+    return {k: statistics.median(v) for k, v in times.items()}
+
+
 def tile_sweep(world: str, tiles: list[float], size: int, seconds: float, rounds: int, seed: int) -> None:
     """Print env.step rates of the culled and unculled env for each tile size (and whole-map)."""
     print(f"tile size sweep, {world}, {size} px, hovering at seed {seed} (steps/s, alternating rounds)")
@@ -209,6 +258,7 @@ def main() -> None:
     cull = {size: culling_rates(args.world, size, 2 * args.seconds, args.rounds, args.seed, args.weather)
             for size in (64, 128)}
     same = [frames_identical(w, (32, 64, 128), args.states, args.seed) for w in ("forest", "neighborhood")]
+    parts = render_breakdown(args.world, 64, args.states, args.seed)
     identical = sum(s for s, _ in same) / sum(n for _, n in same)
     env_id = WHOLE_MAP_ENV_IDS[args.world]
     env = gym.make(env_id, weather=args.weather, image_size=128)
@@ -289,6 +339,7 @@ def main() -> None:
         **{f"env_step_culled_vs_v0_{n}": cull[n]["culled"] / cull[n]["v0"] for n in cull},
         "culled_frames_identical": identical,
         "culled_frames_compared": sum(n for _, n in same),
+        **{f"frame_ms_64_{k}": v for k, v in parts.items()},
         "env_steps_per_s_128": fig["env"],
         "bare_render_fps_128": fig["bare"],
         "env_step_vs_bare_render": fig["env"] / fig["bare"],
@@ -317,6 +368,12 @@ def main() -> None:
            f"culled / -v0 {c['culled'] / c['v0']:.2f}") for n, c in cull.items()),
         ("culled frames bit-identical (RGB, depth, seg; 32/64/128 px, both worlds)",
          f"{identical:.3f} of {results['culled_frames_compared']} states (target 1.0)"),
+        ("one 64 px frame, random states: culled / unculled",
+         f"{parts['culled']:.2f} / {parts['unculled']:.2f} ms ({parts['unculled'] / parts['culled']:.2f}x)"),
+        ("  the culled frame with the drone's own parts drawn", f"{parts['drone_drawn']:.2f} ms"),
+        ("  without the world's visuals / also without the sky", f"{parts['no_world']:.2f} / {parts['no_sky_no_world']:.2f} ms"),
+        ("  tiles beyond 40 / 25 m left out too (what LOD wins at most)",
+         f"{parts['near_40m']:.2f} / {parts['near_25m']:.2f} ms"),
         ("env.step 128 px (physics + RGB/depth + " + args.weather + ")", f"{results['env_steps_per_s_128']:.1f} steps/s"),
         ("bare MuJoCo render 128 px RGB (mujoco.Renderer), same world", f"{results['bare_render_fps_128']:.1f} fps"),
         ("  env.step / bare render", f"{results['env_step_vs_bare_render']:.2f} (target >= 0.6)"),

@@ -71,3 +71,27 @@ def test_real_worlds_match_mj_multiray(world: str) -> None:
         hits = compare(env.model, env.data, env._scene.drone.body_id, env.yaw, LidarConfig())
         assert hits > 1000
     env.close()
+
+
+def test_mj_multiray_on_two_threads_gives_the_one_thread_hits_and_does_not_crash() -> None:
+    """The "mujoco" backend on 2 threads (each casting on its own MjData: mj_multiRay's scratch
+    memory lives on the MjData's stack) gives the hits of 1 thread, sweep after sweep."""
+    env = CausalNavEnv(world="forest", image_size=32, world_kwargs={"texture_size": 64})
+    env.reset(seed=1)
+    body = env._scene.drone.body_id
+    one, two = (Lidar(env.model, LidarConfig(backend="mujoco", threads=t), body) for t in (1, 2))
+    try:
+        assert two._pool is not None
+        rng = np.random.default_rng(0)
+        for k in range(60):
+            env.data.qpos[:2] += rng.uniform(-0.5, 0.5, 2)
+            mujoco.mj_forward(env.model, env.data)
+            d1, g1 = (x.copy() for x in one.distances(env.data, 0.1 * k))
+            d2, g2 = (x.copy() for x in two.distances(env.data, 0.1 * k))
+            np.testing.assert_array_equal(d1, d2)
+            np.testing.assert_array_equal(g1, g2)
+        assert (d1 >= 0).sum() > 1000
+    finally:
+        one.close()
+        two.close()
+        env.close()

@@ -112,6 +112,7 @@ class Lidar:
         bounds = np.linspace(0, config.n_rays, n_threads + 1).astype(int)
         self._chunks = [(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
         self._pool = ThreadPoolExecutor(n_threads, thread_name_prefix="lidar") if n_threads > 1 else None
+        self._thread_data: list[mujoco.MjData] = []
 
     def origin(self, data: mujoco.MjData) -> np.ndarray:
         """Sensor position (3,) in world m."""
@@ -139,16 +140,24 @@ class Lidar:
             self._geomid[:] = gid
             return self._dist, self._geomid
 
-        def cast(chunk: tuple[int, int]) -> None:
+        def cast(chunk: tuple[int, int], d: mujoco.MjData) -> None:
             a, b = chunk
-            mujoco.mj_multiRay(self.model, data, origin, vec[a:b].reshape(-1), LIDAR_GEOMGROUP, 1,
+            mujoco.mj_multiRay(self.model, d, origin, vec[a:b].reshape(-1), LIDAR_GEOMGROUP, 1,
                                self.exclude_body, self._geomid[a:b], self._dist[a:b], None, b - a,
                                self.config.max_range)
 
         if self._pool is None:
-            cast(self._chunks[0])
+            cast(self._chunks[0], data)
         else:
-            list(self._pool.map(cast, self._chunks))
+            # mj_multiRay takes its scratch memory from the MjData's stack: two threads on one
+            # MjData overwrite each other's (and crash). Each thread casts on its own MjData,
+            # holding this state's geom poses, which is all the rays read of it.
+            if len(self._thread_data) != len(self._chunks):
+                self._thread_data = [mujoco.MjData(self.model) for _ in self._chunks]
+            for d in self._thread_data:
+                d.geom_xpos[:] = data.geom_xpos
+                d.geom_xmat[:] = data.geom_xmat
+            list(self._pool.map(cast, self._chunks, self._thread_data))
         far = self._dist > self.config.max_range  # planes are not culled by the cutoff
         self._dist[far] = -1.0
         self._geomid[far] = -1
