@@ -27,7 +27,7 @@ if TYPE_CHECKING:
     from causalnav.tasks.engine import Flight
 
 
-@lru_cache(maxsize=4)
+@lru_cache(maxsize=16)
 def _pilot(spec: str, protocol: str) -> Pilot:
     from causalnav.pilots import make_pilot
 
@@ -50,11 +50,11 @@ def fly_trial(job: TrialJob) -> dict[str, Any]:
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # the same numbers whatever the number of workers
     try:
-        # a pilot that never reads the image flies without frames, unless its flight is recorded
-        camera = job.video or job.pilot not in WEATHER_BLIND or not renders_on_demand(job.env_id)
         env = cached_env(job.env_id, task=job.task, weather=job.weather, image_size=job.image_size,
-                         max_steps=round(job.time_limit_s * CONTROL_RATE_HZ), task_options=job.task_options,
-                         camera=camera)
+                         max_steps=round(job.time_limit_s * CONTROL_RATE_HZ), task_options=job.task_options)
+        if renders_on_demand(job.env_id):  # set for every trial: the env serves several pilots
+            # a pilot that never reads the image flies without frames, unless its flight is recorded
+            env.unwrapped.camera_on = job.video or job.pilot not in WEATHER_BLIND
         pilot = _pilot(job.pilot, job.protocol)
         # a backend without procedural worlds (AirSim) has one map: the seed places the start
         procedural = bool(env.unwrapped.procedural_world)

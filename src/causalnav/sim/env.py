@@ -64,6 +64,7 @@ class CausalNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             pixels, bit for bit, for less work); False draws every geom (the reference).
         camera: False renders no observation: ``image`` and ``depth`` are all zeros, for pilots
             that never read them (the expert, the blind baselines); ``render_frame`` still renders.
+            The attribute ``camera_on`` switches it between episodes.
         start_height: (low, high) start altitude range in m.
         start_clearance: free radius around the start position in m.
         render_mode: None or "rgb_array" (`render()` returns the clear camera image).

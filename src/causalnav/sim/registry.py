@@ -102,7 +102,7 @@ _CACHED: OrderedDict[tuple[Any, ...], gym.Env[dict[str, Any], Any]] = OrderedDic
 def cached_env(world: str, *, task: str | None = None, weather: str = "Clear-v0",
                intensity: float = 1.0, image_size: int = 128,
                max_steps: int | None = None,
-               task_options: dict[str, Any] | None = None, camera: bool = True) -> gym.Env[dict[str, Any], Any]:
+               task_options: dict[str, Any] | None = None) -> gym.Env[dict[str, Any], Any]:
     """:func:`make_env` kept for this process: the same arguments give the same env object, so
     a worker flying many episodes builds the renderer once (building costs more than a reset).
 
@@ -112,15 +112,13 @@ def cached_env(world: str, *, task: str | None = None, weather: str = "Clear-v0"
     registered name here (the env's task object is reused across episodes: every task resets
     itself, and the engine tests check that an episode does not depend on those flown before
     it); ``task_options`` change fields of its config (:func:`causalnav.tasks.protocol.make_task`).
-    ``camera=False`` (the procedural worlds only: :func:`renders_on_demand`) renders no observations.
     """
     if task is not None and not isinstance(task, str):
         from causalnav.errors import ConfigError
 
         raise ConfigError(f"cached_env takes a task name, not {task!r}; use make_env for task objects")
     options = tuple(sorted((task_options or {}).items()))
-    key = (env_id_for(world), task, str(weather), float(intensity), int(image_size), max_steps, options,
-           bool(camera))
+    key = (env_id_for(world), task, str(weather), float(intensity), int(image_size), max_steps, options)
     if key in _CACHED:
         _CACHED.move_to_end(key)
         return _CACHED[key]
@@ -131,15 +129,15 @@ def cached_env(world: str, *, task: str | None = None, weather: str = "Clear-v0"
         from causalnav.tasks.protocol import make_task
 
         made = make_task(task, dict(options))
-    extra = {} if camera else {"camera": False}
     _CACHED[key] = make_env(key[0], task=made, weather=weather, intensity=intensity,
-                            image_size=image_size, max_steps=max_steps, **extra)
+                            image_size=image_size, max_steps=max_steps)
     return _CACHED[key]
 
 
 def renders_on_demand(world: str) -> bool:
-    """Whether the env of ``world`` (a name or env id) takes ``camera=False`` (no observation
-    frames): the procedural MuJoCo worlds do, AirSim does not."""
+    """Whether the env of ``world`` (a name or env id) can fly without observation frames
+    (``camera=False``, or ``env.unwrapped.camera_on = False`` between episodes): the procedural
+    MuJoCo worlds can, AirSim cannot."""
     return env_id_for(world) in WORLD_TILES
 
 
