@@ -5,7 +5,8 @@
 #     TORCH_SPEC, e.g. TORCH_SPEC="torch --index-url https://download.pytorch.org/whl/cu124"),
 #   - Chromium (headless; the tests check that the report renders),
 #   - the package itself, editable, with its test tools, Ray (--ray-address) and the Cosys-AirSim
-#     client (the AirSim backend's tests talk to a stand-in simulator through it).
+#     client (the AirSim backend's tests talk to a stand-in simulator through it),
+#   - the LTC cell's C++ kernel, compiled once.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 SUDO=""
@@ -23,4 +24,7 @@ fi
 PY=${PYTHON:-python3}
 $PY -m pip install -q ${TORCH_SPEC:-torch==2.13.0}
 $PY -m pip install -q -e ".[dev,cluster,airsim]"
+# Build the LTC cell's C++ kernel now (~3 s, cached in ~/.cache/causalnav) rather than in the
+# first training run; without a compiler the cells fall back to PyTorch and this says so.
+$PY -c 'from causalnav.models.cells.ltc_kernel import kernel_available as k; print("LTC kernel:", "built" if k() else "not available, the PyTorch path is used")'
 echo "causalnav installed: $($PY -c 'import causalnav; print(causalnav.code_version())')"
