@@ -17,8 +17,9 @@ import argparse
 import json
 import statistics
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import replace
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -137,24 +138,44 @@ def culling_rates(world: str, size: int, seconds: float, rounds: int, seed: int,
     return out
 
 
-def render_breakdown(world: str, size: int, states: int, seed: int) -> dict[str, float]:
-    """Median ms of one culled frame (draw + read) over random states, and of the same frame with
-    parts left out, measured alternately per state: where a frame's time goes, and what the
-    optional level of detail could win at most (every tile farther than 25 or 40 m left out)."""
+def flight_states(env: gym.Env, n: int, seed: int) -> Iterator[None]:
+    """Pose `env` (a static-task env) `n` times as a flight sees the forest: a start of episode
+    seed ``seed + i`` (each its own world), moved a random part of the way to its target and facing
+    it. Such views look across the map, where random states often face its edge."""
+    rng = np.random.default_rng(seed)
+    for i in range(n):
+        _, info = env.reset(seed=seed + i)
+        start, target = np.asarray(info["position"], float), np.asarray(info["target"], float)
+        position = start + rng.uniform(0.0, 0.8) * (target - start)
+        position[2] = start[2]
+        pose(env, position, float(np.arctan2(*(target - position)[1::-1])))
+        yield
+
+
+def render_breakdown(world: str, size: int, states: int, seed: int, flights: bool = False) -> dict[str, float]:
+    """Median ms of one culled frame (draw + read) over random states (or, with `flights`, over
+    views from the static task's flights, see `flight_states`), and of the same frame with parts
+    left out, measured alternately per state: where a frame's time goes, and what the optional
+    level of detail could win at most (every tile farther than 25 or 40 m left out)."""
     import mujoco
 
     from causalnav.sim.culling import CULLED_GROUP, STATIC_VISUAL_GROUP
 
-    env = gym.make(DEFAULT_ENV_IDS[world], image_size=size, cull=True)
+    env = gym.make(DEFAULT_ENV_IDS[world], image_size=size, cull=True, task="static" if flights else None)
     env.reset(seed=seed)
-    u = env.unwrapped
-    cam = u.camera  # type: ignore[attr-defined]
-    culler, model = cam.culler, u.model  # type: ignore[attr-defined]
-    reach = np.linalg.norm(culler.half_axes, axis=2).sum(axis=1)  # a bound on each box's radius
     times: dict[str, list[float]] = {k: [] for k in ("culled", "unculled", "no_world", "no_sky_no_world",
                                                      "near_40m", "near_25m", "drone_drawn")}
-    for position, yaw in random_states(env, states, seed + 1):
-        pose(env, position, yaw)
+
+    def random_views() -> Iterator[None]:
+        for position, yaw in random_states(env, states, seed + 1):
+            pose(env, position, yaw)
+            yield
+
+    for _ in flight_states(env, states, seed) if flights else random_views():
+        u = env.unwrapped
+        cam = u.camera  # type: ignore[attr-defined]
+        culler, model = cam.culler, u.model  # type: ignore[attr-defined]
+        reach = np.linalg.norm(culler.half_axes, axis=2).sum(axis=1)  # a bound on each box's radius
         pos, rot = cam.pose(u.data)  # type: ignore[attr-defined]
         keep = culler.visible(pos, rot)
         far = np.linalg.norm(culler.centres - pos, axis=1) - reach
@@ -162,17 +183,18 @@ def render_breakdown(world: str, size: int, states: int, seed: int) -> dict[str,
                 "no_sky_no_world": np.ones_like(keep), "near_40m": ~keep | (far > 40.0),
                 "near_25m": ~keep | (far > 25.0), "drone_drawn": ~keep}
 
-        def draw(name: str, hide: dict[str, np.ndarray] = hide) -> None:
+        def draw(name: str, hide: dict[str, np.ndarray] = hide, cam: Any = cam, culler: Any = culler,
+                 model: Any = model, u: Any = u) -> None:
             groups = model.geom_group
             groups[culler.geom_ids[hide[name]]] = CULLED_GROUP
             if name != "drone_drawn" and name != "unculled":
                 groups[culler.own_ids] = CULLED_GROUP
-            cam._update_scene(u.data)  # type: ignore[attr-defined]
+            cam._update_scene(u.data)
             groups[culler.geom_ids] = STATIC_VISUAL_GROUP
             groups[culler.own_ids] = 2
-            cam._scene.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = int(name != "no_sky_no_world")  # type: ignore[attr-defined]
-            mujoco.mjr_render(cam._rect, cam._scene, cam._ctx)  # type: ignore[attr-defined]
-            mujoco.mjr_readPixels(cam._rgb, cam._zbuf, cam._rect, cam._ctx)  # type: ignore[attr-defined]
+            cam._scene.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = int(name != "no_sky_no_world")
+            mujoco.mjr_render(cam._rect, cam._scene, cam._ctx)
+            mujoco.mjr_readPixels(cam._rgb, cam._zbuf, cam._rect, cam._ctx)
 
         for name in times:
             draw(name)
@@ -259,6 +281,7 @@ def main() -> None:
             for size in (64, 128)}
     same = [frames_identical(w, (32, 64, 128), args.states, args.seed) for w in ("forest", "neighborhood")]
     parts = render_breakdown(args.world, 64, args.states, args.seed)
+    flight = render_breakdown(args.world, 64, args.states, args.seed, flights=True)
     identical = sum(s for s, _ in same) / sum(n for _, n in same)
     env_id = WHOLE_MAP_ENV_IDS[args.world]
     env = gym.make(env_id, weather=args.weather, image_size=128)
@@ -340,6 +363,7 @@ def main() -> None:
         "culled_frames_identical": identical,
         "culled_frames_compared": sum(n for _, n in same),
         **{f"frame_ms_64_{k}": v for k, v in parts.items()},
+        **{f"flight_frame_ms_64_{k}": v for k, v in flight.items()},
         "env_steps_per_s_128": fig["env"],
         "bare_render_fps_128": fig["bare"],
         "env_step_vs_bare_render": fig["env"] / fig["bare"],
@@ -374,6 +398,10 @@ def main() -> None:
         ("  without the world's visuals / also without the sky", f"{parts['no_world']:.2f} / {parts['no_sky_no_world']:.2f} ms"),
         ("  tiles beyond 40 / 25 m left out too (what LOD wins at most)",
          f"{parts['near_40m']:.2f} / {parts['near_25m']:.2f} ms"),
+        ("one 64 px frame, flight views (static task, facing the target): culled / unculled",
+         f"{flight['culled']:.2f} / {flight['unculled']:.2f} ms ({flight['unculled'] / flight['culled']:.2f}x)"),
+        ("  without the world's visuals; tiles beyond 40 / 25 m left out too",
+         f"{flight['no_world']:.2f}; {flight['near_40m']:.2f} / {flight['near_25m']:.2f} ms"),
         ("env.step 128 px (physics + RGB/depth + " + args.weather + ")", f"{results['env_steps_per_s_128']:.1f} steps/s"),
         ("bare MuJoCo render 128 px RGB (mujoco.Renderer), same world", f"{results['bare_render_fps_128']:.1f} fps"),
         ("  env.step / bare render", f"{results['env_step_vs_bare_render']:.2f} (target >= 0.6)"),
