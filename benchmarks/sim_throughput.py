@@ -19,7 +19,6 @@ import statistics
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import replace
-from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -152,29 +151,48 @@ def flight_states(env: gym.Env, n: int, seed: int) -> Iterator[None]:
         yield
 
 
+def random_views(env: gym.Env, n: int, seed: int) -> Iterator[None]:
+    """Pose `env` at the `n` states of `random_states`, one after the other."""
+    for position, yaw in random_states(env, n, seed):
+        pose(env, position, yaw)
+        yield
+
+
+def draw_without(env: gym.Env, hidden: np.ndarray, drone: bool, sky: bool) -> None:
+    """Draw and read one frame of `env`'s camera with the static visuals `hidden` (a mask over its
+    culler's geoms) left out, the drone's own parts drawn only if `drone`, the sky only if `sky`;
+    the model's geom groups are restored afterwards."""
+    import mujoco
+
+    from causalnav.sim.culling import CULLED_GROUP
+
+    u = env.unwrapped
+    cam = u.camera  # type: ignore[attr-defined]
+    culler, groups = cam.culler, u.model.geom_group  # type: ignore[attr-defined]
+    saved = groups.copy()
+    groups[culler.geom_ids[hidden]] = CULLED_GROUP
+    if not drone:
+        groups[culler.own_ids] = CULLED_GROUP
+    cam._update_scene(u.data)  # type: ignore[attr-defined]
+    groups[:] = saved
+    cam._scene.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = int(sky)  # type: ignore[attr-defined]
+    mujoco.mjr_render(cam._rect, cam._scene, cam._ctx)  # type: ignore[attr-defined]
+    mujoco.mjr_readPixels(cam._rgb, cam._zbuf, cam._rect, cam._ctx)  # type: ignore[attr-defined]
+
+
 def render_breakdown(world: str, size: int, states: int, seed: int, flights: bool = False) -> dict[str, float]:
     """Median ms of one culled frame (draw + read) over random states (or, with `flights`, over
     views from the static task's flights, see `flight_states`), and of the same frame with parts
     left out, measured alternately per state: where a frame's time goes, and what the optional
     level of detail could win at most (every tile farther than 25 or 40 m left out)."""
-    import mujoco
-
-    from causalnav.sim.culling import CULLED_GROUP, STATIC_VISUAL_GROUP
-
     env = gym.make(DEFAULT_ENV_IDS[world], image_size=size, cull=True, task="static" if flights else None)
     env.reset(seed=seed)
     times: dict[str, list[float]] = {k: [] for k in ("culled", "unculled", "no_world", "no_sky_no_world",
                                                      "near_40m", "near_25m", "drone_drawn")}
-
-    def random_views() -> Iterator[None]:
-        for position, yaw in random_states(env, states, seed + 1):
-            pose(env, position, yaw)
-            yield
-
-    for _ in flight_states(env, states, seed) if flights else random_views():
+    for _ in flight_states(env, states, seed) if flights else random_views(env, states, seed + 1):
         u = env.unwrapped
         cam = u.camera  # type: ignore[attr-defined]
-        culler, model = cam.culler, u.model  # type: ignore[attr-defined]
+        culler = cam.culler  # a flight view may be in another world: its own culler
         reach = np.linalg.norm(culler.half_axes, axis=2).sum(axis=1)  # a bound on each box's radius
         pos, rot = cam.pose(u.data)  # type: ignore[attr-defined]
         keep = culler.visible(pos, rot)
@@ -182,26 +200,13 @@ def render_breakdown(world: str, size: int, states: int, seed: int, flights: boo
         hide = {"culled": ~keep, "unculled": np.zeros_like(keep), "no_world": np.ones_like(keep),
                 "no_sky_no_world": np.ones_like(keep), "near_40m": ~keep | (far > 40.0),
                 "near_25m": ~keep | (far > 25.0), "drone_drawn": ~keep}
-
-        def draw(name: str, hide: dict[str, np.ndarray] = hide, cam: Any = cam, culler: Any = culler,
-                 model: Any = model, u: Any = u) -> None:
-            groups = model.geom_group
-            groups[culler.geom_ids[hide[name]]] = CULLED_GROUP
-            if name != "drone_drawn" and name != "unculled":
-                groups[culler.own_ids] = CULLED_GROUP
-            cam._update_scene(u.data)
-            groups[culler.geom_ids] = STATIC_VISUAL_GROUP
-            groups[culler.own_ids] = 2
-            cam._scene.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = int(name != "no_sky_no_world")
-            mujoco.mjr_render(cam._rect, cam._scene, cam._ctx)
-            mujoco.mjr_readPixels(cam._rgb, cam._zbuf, cam._rect, cam._ctx)
-
         for name in times:
-            draw(name)
+            args = (env, hide[name], name in ("drone_drawn", "unculled"), name != "no_sky_no_world")
+            draw_without(*args)
             runs = []
             for _ in range(5):
                 start = time.perf_counter()
-                draw(name)
+                draw_without(*args)
                 runs.append(time.perf_counter() - start)
             times[name].append(1000.0 * statistics.median(runs))
     env.close()
