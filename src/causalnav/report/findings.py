@@ -1,10 +1,19 @@
 """The findings section: for each claim of the paper, what our numbers say, written by code.
 
 Every verdict is one of :data:`VERDICTS` and comes with the numbers behind it. Two success
-rates are told apart only when the 95% interval of their difference excludes 0 (Newcombe's
-hybrid score interval, built from the two Wilson intervals); two means (attention scores) only
-when their 95% intervals do not overlap. Otherwise the verdict is "cannot tell apart at this
-sample size" and says so, with n.
+rates are told apart only when the 95% interval of their difference excludes 0; two means
+(attention scores) only when their 95% intervals do not overlap. Otherwise the verdict is "cannot
+tell apart at this sample size" and says so, with n.
+
+Closed-loop claims compare pilots on the starts they shared (:mod:`causalnav.evaluation.paired`):
+per cell the paired difference with Newcombe's paired interval and McNemar's test, and one
+verdict per claim from the difference pooled over its cells (the CMH test beside it). A claim
+that one pilot beats several others holds when it is above each of them pooled; it is
+contradicted only when one of them is above it pooled, after Holm's correction over the others.
+A claim about every cell (:attr:`Finding.every_cell`) holds when every cell is apart in its
+favour, and is contradicted only by a cell that stays apart against it after Holm's correction
+over the cells. Pilots flown on other trial seeds are compared as independent samples and the
+evidence says "unpaired".
 """
 
 from __future__ import annotations
@@ -14,6 +23,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from causalnav.evaluation.paired import CellComparison, Pooled, compare_cell, compare_counts, holm
 from causalnav.pilots import BASELINES
 
 SUPPORTS, CONTRADICTS, CANNOT_TELL, NO_DATA = ("supports", "contradicts",
@@ -44,22 +54,37 @@ class Finding:
     """One claim, our verdict, and the evidence (sentences with numbers).
 
     ``votes`` are the verdicts of the units the claim was judged in one by one (``unit``: cells,
-    runs, datasets); :meth:`reason` counts them in one line, and :meth:`judge` combines them
-    into ``verdict``."""
+    runs, datasets). ``pooled``: the claim's comparisons of two pilots, each over its cells
+    (closed loop); where there are any, :meth:`judge` takes the verdict on them
+    (:func:`pooled_verdict`) and :meth:`reason` gives the pooled difference and counts the
+    cells; otherwise the votes are combined (:func:`combine`) and counted."""
 
     claim: str
     verdict: str
     evidence: list[str] = field(default_factory=list)
     votes: list[str] = field(default_factory=list)
     unit: str = "cells"
+    pooled: list[Pooled] = field(default_factory=list)
+    #: the claim is about every cell ("in each weather"): judged cell by cell, Holm-corrected
+    every_cell: bool = False
 
     def judge(self) -> None:
-        """``verdict`` from the votes (:func:`combine`)."""
-        self.verdict = combine(self.votes)
+        """``verdict`` from the pooled comparisons (:func:`pooled_verdict`), else from the
+        votes (:func:`combine`)."""
+        self.verdict = (pooled_verdict(self.pooled, self.every_cell) if any(p.cells for p in self.pooled)
+                        else combine(self.votes))
 
     def reason(self) -> str:
-        """One line: in how many units the verdict holds, e.g. "supported in 2 of 10 cells,
-        cannot tell apart in 8"."""
+        """One line: the pooled difference and in how many cells it is apart, e.g. "pooled +18
+        points [+9, +27] over 10 cells (paired, ...); apart in 6, in the same direction in 9";
+        without pooled comparisons, in how many units each verdict holds, e.g. "supported in 2
+        of 10 cells, cannot tell apart in 8"."""
+        pooled = [p for p in self.pooled if p.cells]
+        if pooled:
+            parts = [(f"{p.a} - {p.b} " if len(pooled) > 1 else "") + p.text() for p in pooled]
+            if self.every_cell:
+                parts.append(every_cell_text(pooled))
+            return "; ".join(parts)
         judged = [v for v in self.votes if v != NO_DATA]
         if not judged:
             return self.evidence[0] if self.evidence else "nothing was measured that bears on it"
@@ -121,7 +146,9 @@ def compare(best: Estimate, others: Sequence[Estimate], rates: bool = False) -> 
 
 
 def combine(verdicts: Sequence[str]) -> str:
-    """Many cells' verdicts -> one: contradicts if any contradicts, supports if all support."""
+    """Many units' verdicts -> one, for claims with no pooled test (offline, attention):
+    contradicts if any contradicts, supports if all support. Closed-loop claims are judged on
+    the pooled comparisons instead (:func:`pooled_verdict`)."""
     real = [v for v in verdicts if v != NO_DATA]
     if not real:
         return NO_DATA
@@ -132,6 +159,52 @@ def combine(verdicts: Sequence[str]) -> str:
     return CANNOT_TELL
 
 
+def _verdict(sign: int) -> str:
+    return SUPPORTS if sign > 0 else CONTRADICTS if sign < 0 else CANNOT_TELL
+
+
+def pooled_verdict(comparisons: Sequence[Pooled], every_cell: bool = False) -> str:
+    """One verdict from comparisons of the claim's pilot against others (each pooled over its
+    cells).
+
+    Pooled (default): supports when every comparison's pooled interval is above 0 (the pilot is
+    above each of the others); contradicts when one is below 0 and its CMH test stays under 5%
+    after Holm's correction over the comparisons; otherwise cannot tell. ``every_cell``: the
+    same rule with the cells of every comparison as the units (McNemar's test per cell, or
+    Fisher's where unpaired, Holm-corrected over all of them)."""
+    units: list[Pooled | CellComparison] = [c for p in comparisons for c in p.cells] if every_cell \
+        else [p for p in comparisons if p.cells]
+    if not units:
+        return NO_DATA
+    if all(u.sign() > 0 for u in units):
+        return SUPPORTS
+    p_values = holm([u.p_value() if isinstance(u, CellComparison) else u.cmh() for u in units])
+    if any(u.sign() < 0 and p < 0.05 for u, p in zip(units, p_values, strict=True)):
+        return CONTRADICTS
+    return CANNOT_TELL
+
+
+def every_cell_text(comparisons: Sequence[Pooled]) -> str:
+    """For a claim about every cell: in how many cells it holds, and how many cells stand
+    against it after Holm's correction."""
+    cells = [c for p in comparisons for c in p.cells]
+    adjusted = holm([c.p_value() for c in cells])
+    above = sum(c.sign() > 0 for c in cells)
+    against = sum(c.sign() < 0 for c in cells)
+    survive = sum(c.sign() < 0 and p < 0.05 for c, p in zip(cells, adjusted, strict=True))
+    return (f"claimed in every cell: apart in its favour in {above} of {len(cells)}, against it in "
+            f"{against} ({survive} after Holm's correction over the {len(cells)} cells)")
+
+
+def _records_comparison(where: str, a: str, a_entry: Any, b: str, b_entry: Any) -> CellComparison:
+    """``a`` against ``b`` in one cell of the closed-loop table: paired on their records where
+    they share the starts, from the counts alone where an entry keeps no records."""
+    if a_entry.records and b_entry.records:
+        return compare_cell(where, a, a_entry.records, b, b_entry.records)
+    return compare_counts(where, a, a_entry.successes, a_entry.n, b, b_entry.successes, b_entry.n,
+                          "no per-trial records")
+
+
 def _estimate(entry: Any, label: str) -> Estimate:
     lo, hi = entry.interval
     return Estimate(label, entry.rate, lo, hi, entry.n)
@@ -139,12 +212,17 @@ def _estimate(entry: Any, label: str) -> Estimate:
 
 def closed_loop_findings(table: Any, model: str = "ncp") -> list[Finding]:
     """NCPs beat the other models in closed loop; the models beat ``forward``; robustness in
-    fog and rain. One verdict per claim over every protocol x world x cell (interventions apart)."""
+    fog and rain. One verdict per claim over every protocol x world x cell (interventions apart),
+    taken on the comparisons pooled over the cells (:func:`pooled_verdict`); the robustness
+    claim is about each fog and rain cell (Holm-corrected over them)."""
     from causalnav.evaluation.table import TITLES
 
     beat = Finding(f"{TITLES.get(model, model)}s beat the other models in closed loop", NO_DATA)
     use = Finding(USE_CLAIM, NO_DATA, unit="model x cell pairs")
-    robust = Finding(f"{TITLES.get(model, model)}s stay ahead of the other models under fog and rain", NO_DATA)
+    robust = Finding(f"{TITLES.get(model, model)}s stay ahead of the other models under fog and rain", NO_DATA,
+                     every_cell=True)
+    #: (finding, a, b) -> the cells of that comparison, pooled below
+    pooled: dict[tuple[int, str, str], list[CellComparison]] = {}
     for protocol, world in table.groups():
         for cell in table.cells(protocol, world):
             if "+" in cell:
@@ -155,20 +233,31 @@ def closed_loop_findings(table: Any, model: str = "ncp") -> list[Finding]:
             where = f"{protocol}/{world}/{cell}"
             models = {r: _estimate(e, TITLES.get(r, r)) for r, e in entries.items() if r not in BASELINES}
             if model in models and len(models) > 1:
-                others = [m for r, m in models.items() if r != model]
-                v = compare(models[model], others, rates=True)
+                pairs = [_records_comparison(where, models[model].label, entries[model], o.label, entries[r])
+                         for r, o in models.items() if r != model]
+                signs = [c.sign() for c in pairs]  # this cell's own result (evidence, votes)
+                v = CONTRADICTS if min(signs) < 0 else SUPPORTS if min(signs) > 0 else CANNOT_TELL
                 beat.votes.append(v)
                 beat.evidence.append(f"{where}: {v}: " + "; ".join(m.text() for m in models.values())
-                                     + "; " + "; ".join(difference_text(models[model], o) for o in others))
+                                     + "; " + "; ".join(c.text() for c in pairs))
+                for c in pairs:
+                    pooled.setdefault((0, c.a, c.b), []).append(c)
                 if any(a in cell for a in ADVERSE):
                     robust.votes.append(v)
-                    robust.evidence.append(f"{where}: {v}")
+                    robust.evidence.append(f"{where}: {v}: " + "; ".join(c.text() for c in pairs))
+                    for c in pairs:
+                        pooled.setdefault((2, c.a, c.b), []).append(c)
             if "forward" in entries and models:
                 fwd = _estimate(entries["forward"], "forward")
-                for m in models.values():
-                    v = rate_verdict(m, fwd)
+                for r, m in models.items():
+                    c = _records_comparison(where, m.label, entries[r], "forward", entries["forward"])
+                    v = _verdict(c.sign())
                     use.votes.append(v)
-                    use.evidence.append(f"{where}: {m.text()} vs {fwd.text()}, {difference_text(m, fwd)}: {v}")
+                    use.evidence.append(f"{where}: {m.text()} vs {fwd.text()}, {c.text()}: {v}")
+                    pooled.setdefault((1, c.a, c.b), []).append(c)
+    found = [beat, use, robust]
+    for (i, a, b), cells in pooled.items():
+        found[i].pooled.append(Pooled(a, b, tuple(cells)))
     for finding in (beat, use, robust):
         finding.judge()
     if not robust.evidence:
@@ -179,21 +268,31 @@ def closed_loop_findings(table: Any, model: str = "ncp") -> list[Finding]:
 def recovery_findings(use: Finding, folders: Sequence[tuple[str, Sequence[Any]]]) -> None:
     """Judge "the trained networks use their images" also on DAgger's rounds: in each DAgger
     folder (``(name, rows)`` of :func:`causalnav.dagger.dagger_rows`) and cell, the last round
-    against ``forward`` flown on the same evaluation seeds. Adds evidence and votes to ``use``
-    and judges it again, in place."""
+    against ``forward`` flown on the same evaluation seeds, pooled over the folder's cells (one
+    more comparison of the claim). Paired where the rows keep their trials' ``records``, else
+    from the counts (unpaired). Adds evidence, votes and the comparison to ``use`` and judges it
+    again, in place."""
     for name, rows in folders:
+        cells = []
         for cell in sorted({r.cell for r in rows}):
             rounds = [r for r in rows if r.cell == cell and r.round is not None]
             forward = [r for r in rows if r.cell == cell and r.name == "forward"]
             if not rounds or not forward:
                 continue
-            last = max(rounds, key=lambda r: r.round)
-            est = Estimate(f"{name} {last.name}", last.rate, *last.interval, last.n)
-            fwd = Estimate("forward", forward[0].rate, *forward[0].interval, forward[0].n)
-            v = rate_verdict(est, fwd)
+            last, fwd_row = max(rounds, key=lambda r: r.round), forward[0]
+            label, where = f"{name} {last.name}", f"learning to recover, {cell}"
+            mine, theirs = getattr(last, "records", None), getattr(fwd_row, "records", None)
+            c = (compare_cell(where, label, list(mine), "forward", list(theirs)) if mine and theirs else
+                 compare_counts(where, label, last.successes, last.n, "forward", fwd_row.successes, fwd_row.n,
+                                "the DAgger table keeps counts, not trials"))
+            est = Estimate(label, last.rate, *last.interval, last.n)
+            fwd = Estimate("forward", fwd_row.rate, *fwd_row.interval, fwd_row.n)
+            v = _verdict(c.sign())
             use.votes.append(v)
-            use.evidence.append(f"learning to recover, {cell}: {est.text()} vs {fwd.text()}, "
-                                f"{difference_text(est, fwd)}: {v}")
+            use.evidence.append(f"{where}: {est.text()} vs {fwd.text()}, {c.text()}: {v}")
+            cells.append(c)
+        if cells:
+            use.pooled.append(Pooled(cells[0].a, "forward", tuple(cells)))
     use.judge()
 
 
