@@ -296,3 +296,50 @@ def holm(p_values: Sequence[float]) -> list[float]:
     from statsmodels.stats.multitest import multipletests
 
     return [float(p) for p in multipletests(list(p_values), alpha=0.05, method="holm")[1]]
+
+
+def closed_loop_comparisons(table: Any, strict: bool = False) -> list[Pooled]:
+    """The pairs of the closed-loop table (:class:`causalnav.evaluation.table.ClosedLoopTable`)
+    compared cell by cell and pooled over the cells: every model against ``forward`` and every
+    two models (interventions apart). ``strict``: a ``DataError`` naming the two trial seeds
+    when two pilots of a cell were flown on different ones (instead of comparing them unpaired)."""
+    from causalnav.pilots import BASELINES
+
+    found: dict[tuple[str, str], list[CellComparison]] = {}
+    for protocol, world in table.groups():
+        rows = table.rows(protocol, world)
+        models = [r for r in reversed(rows) if r not in BASELINES]  # the newer families first (ncp)
+        pairs = [(a, b) for i, a in enumerate(models) for b in models[i + 1:]] + [(m, "forward") for m in models]
+        for cell in table.cells(protocol, world):
+            if "+" in cell:
+                continue
+            for a, b in pairs:
+                ea, eb = table.entries.get((protocol, world, cell, a)), table.entries.get((protocol, world, cell, b))
+                if ea is None or eb is None or not ea.records or not eb.records:
+                    continue
+                c = compare_cell(f"{protocol}/{world}/{cell}", a, ea.records, b, eb.records)
+                if strict and c.paired is None:
+                    raise DataError(
+                        f"{c.where}: cannot pair {a} ({', '.join(ea.pilots)}) with {b} ({', '.join(eb.pilots)}): "
+                        f"{c.why_unpaired}; evaluate both with the same --seed to pair them, or leave out "
+                        "--paired for the unpaired comparisons")
+                found.setdefault((a, b), []).append(c)
+    return [Pooled(a, b, tuple(cells)) for (a, b), cells in found.items()]
+
+
+def comparisons_markdown(comparisons: Sequence[Pooled]) -> str:
+    """``closed_loop_paired.md``: per pair of pilots, each cell's difference and the pooled one."""
+    lines = ["# Closed-loop success, paired on the same starts", "",
+             "Per cell, the first pilot's success minus the second's in points, with its 95% interval: "
+             "Newcombe's paired interval and McNemar's exact test where both flew the same trial seeds, "
+             "else Newcombe's interval for independent rates and Fisher's exact test (\"unpaired\"). "
+             "Pooled: over every start of the cells, with the Cochran-Mantel-Haenszel test (one stratum "
+             "per start).", ""]
+    for p in comparisons:
+        lines += [f"## {p.a} - {p.b}", "", p.text(), "", "| Cell | Difference | How |", "|---|---|---|"]
+        for c in p.cells:
+            low, high = c.interval()
+            how = c.text().split("], ", 1)[1]
+            lines.append(f"| {c.where} | {100 * c.difference:+.0f} [{100 * low:+.0f}, {100 * high:+.0f}] | {how} |")
+        lines.append("")
+    return "\n".join(lines)
