@@ -14,8 +14,9 @@ from causalnav.reproduce.pipeline import Plan, check_out
 @pytest.mark.parametrize("name", PRESET_NAMES)
 def test_shipped_presets_load_and_round_trip(name: str, tmp_path: Path) -> None:
     preset = load_preset(name)
-    # every shipped preset flies the free protocol; recover has no paper-protocol data
-    assert preset.name == name and preset.protocols == (("free",) if name == "recover" else ("paper", "free"))
+    # every shipped preset flies the free protocol; recover and table4 have no paper-protocol data
+    free_only = name in ("recover", "table4")
+    assert preset.name == name and preset.protocols == (("free",) if free_only else ("paper", "free"))
     copy = tmp_path / "mine.toml"
     copy.write_text(preset.to_toml())
     assert load_preset(copy) == preset
@@ -28,7 +29,7 @@ def test_paper_preset_has_the_papers_sizes() -> None:
 
 
 def test_bad_presets_name_what_is_wrong(tmp_path: Path) -> None:
-    with pytest.raises(ConfigError, match=r"unknown preset 'huge'.*smoke, quick, table4, paper"):
+    with pytest.raises(ConfigError, match=r"unknown preset 'huge'.*smoke, quick, table4, table4-bc, paper"):
         load_preset("huge")
     text = load_preset("smoke").to_toml()
     bad = tmp_path / "bad.toml"
@@ -78,9 +79,10 @@ def test_a_folder_written_before_the_new_keys_continues(tmp_path: Path) -> None:
     (tmp_path / "r").mkdir()
     old = "\n".join(line for line in smoke.to_toml().splitlines()
                     if not line.startswith(("noise", "start_yaw_offset", "target_size", "label", "settings", "rounds", "episodes = 10",
+                                            "task_seeds", "task_episodes",
                                             "beta", "hold", "[dagger]")) and "epochs = 2" not in line)
     (tmp_path / "r" / "preset.toml").write_text(old + "\n")
-    assert "[dagger]" not in old and "label" not in old and "settings" not in old
+    assert "[dagger]" not in old and "label" not in old and "settings" not in old and "task_seeds" not in old
     check_out(tmp_path / "r", smoke)
 
 
@@ -103,12 +105,13 @@ def test_the_dagger_stage_flies_every_free_protocol_run_on_the_cells_of_its_task
         DaggerStage(beta=2)
 
 
-def test_the_table4_preset_flies_every_cell_of_table4_for_every_family_under_both_protocols(tmp_path: Path) -> None:
+def test_the_table4_bc_preset_flies_every_cell_of_table4_for_every_family_under_both_protocols(tmp_path: Path) -> None:
     import warnings
 
     from causalnav.evaluation.cells import PAPER_CELLS
 
-    preset = load_preset("table4")
+    preset = load_preset("table4-bc")
+    assert preset.train.label == "displacement" and preset.data.noise == 0  # plain behaviour cloning
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         configs = Plan.of(preset, tmp_path).evaluations()
@@ -163,3 +166,61 @@ def test_the_recover_preset_is_the_recipe_that_flies() -> None:
     assert (p.data.episodes, p.data.image_size, p.data.target_size, p.data.noise) == (300, 64, 1.0, 0.5)
     assert p.train.label == "target" and p.train.settings == {"readout": "keypoints"}
     assert set(p.evaluate.cells) == {"static-clear", "static-detour-clear"} and p.evaluate.trials == 50
+
+
+def test_the_table4_preset_is_the_recipe_on_every_task_under_free(tmp_path: Path) -> None:
+    """The recipe on static, chase and hiking, five families (static at two seeds), the ten
+    cells under free at n >= 30 beside the baselines, occlusion flown by the static runs."""
+    import warnings
+
+    from causalnav.evaluation.cells import PAPER_CELLS
+
+    p = load_preset("table4")
+    assert p.protocols == ("free",) and set(p.data.tasks) == {"static", "chase", "hiking"}
+    assert (p.data.noise, p.data.start_yaw_offset, p.data.target_size, p.data.image_size) == (0.5, 15.0, 1.0, 64)
+    assert p.train.label == "target" and p.train.settings == {"readout": "keypoints"}
+    assert p.train.seeds_for("static") == (0, 1) and p.train.seeds_for("chase") == p.train.seeds_for("hiking") == (0,)
+    assert p.data.episodes_for("static") == 300 and p.data.episodes_for("hiking") < p.data.episodes_for("chase")
+    plan = Plan.of(p, tmp_path)
+    families = {"cnn", "lstm", "odernn", "ctgru", "ncp"}
+    assert len(plan.runs) == 5 * 2 + 5 + 5
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        configs = plan.evaluations()
+    assert {cell for c in configs for cell in c.cells} == set(PAPER_CELLS) and {c.protocol for c in configs} == {"free"}
+    for config in configs:
+        runs = [r for r in config.pilots if "/runs/" in r]
+        task = config.cells[0].split("-")[0]
+        trained_on = "static" if task == "occlusion" else task
+        assert all(f"/{trained_on}-forest/" in r for r in runs) and config.trials >= 30
+        assert {Path(r).parent.name for r in runs} == families
+        assert len(runs) == (10 if trained_on == "static" else 5)
+        assert {"expert", "straight", "forward"} <= set(config.pilots)
+        assert config.task_options(task) == {"target_size": 1.0}  # the 1 m cube on every task
+
+
+def test_per_task_seeds_and_episodes_are_checked_and_round_trip(tmp_path: Path) -> None:
+    text = load_preset("smoke").to_toml()
+    mine = tmp_path / "mine.toml"
+    assert "task_seeds = {}" in text and "task_episodes = {}" in text
+    mine.write_text(text.replace("task_seeds = {}", "task_seeds = { static = [3, 4] }")
+                    .replace("task_episodes = {}", "task_episodes = { static = 5 }"))
+    preset = load_preset(mine)
+    assert preset.train.seeds_for("static") == (3, 4) and preset.train.seeds_for("chase") == preset.train.seeds
+    assert preset.data.episodes_for("static") == 5 and preset.data.episodes_for("chase") == preset.data.episodes
+    assert {r.seed for r in Plan.of(preset, tmp_path / "o").runs} == {3, 4}
+    mine.write_text(preset.to_toml())
+    assert load_preset(mine) == preset
+    for bad, match in (("task_seeds = { static = [] }", r"task_seeds.static = \[\] must be a non-empty list"),
+                       ("task_seeds = { swim = [0] }", r"task_seeds: unknown task 'swim'; known:.*static"),
+                       ("task_seeds = { chase = [0] }", r"task_seeds names 'chase', which \[data\] tasks does not collect"),
+                       ("task_seeds = 3", r"task_seeds = 3 must be a table of task")):
+        mine.write_text(text.replace("task_seeds = {}", bad))
+        with pytest.raises(ConfigError, match=match):
+            load_preset(mine)
+    mine.write_text(text.replace("task_episodes = {}", "task_episodes = { static = 0 }"))
+    with pytest.raises(ConfigError, match=r"\[data\] task_episodes.static = 0 must be an integer >= 1"):
+        load_preset(mine)
+    mine.write_text(text.replace("task_episodes = {}", "task_episodes = { hiking = 4 }"))
+    with pytest.raises(ConfigError, match=r"task_episodes names 'hiking', which \[data\] tasks does not collect"):
+        load_preset(mine)

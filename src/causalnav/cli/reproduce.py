@@ -9,7 +9,7 @@ import typer
 
 
 def reproduce_command(
-    preset: Annotated[str, typer.Option(help="smoke (minutes), quick (under an hour on 2 cores), table4 (all ten Table 4 cells, five families; about 2 h on 2 cores), recover (the recipe that flies by sight under free; about 1 h 15 min), paper (the paper's sizes), or a preset file.")] = "smoke",
+    preset: Annotated[str, typer.Option(help="smoke (minutes), quick (under an hour on 2 cores), table4 (all ten Table 4 cells flown by sight under free, five families; about 3 h 50 min on 2 cores, estimated), table4-bc (the same cells by plain behaviour cloning, both protocols; about 1 h 30 min), recover (the recipe that flies by sight under free; about 1 h 15 min), paper (the paper's sizes), or a preset file.")] = "smoke",
     out: Annotated[Path, typer.Option("--out", "-o", help="Results folder; rerun the same command to continue an interrupted run.")] = Path("results"),
     ray_address: Annotated[str | None, typer.Option(help="Collect and evaluate on Ray: 'local' or a cluster address.")] = None,
     devices: Annotated[int, typer.Option(help="Training devices (more than 1: data-parallel).")] = 1,
@@ -37,8 +37,16 @@ def reproduce_command(
 
 def report_command(
     results: Annotated[Path, typer.Argument(help="Results folder written by causalnav reproduce.")] = Path("results"),
+    markdown: Annotated[Path | None, typer.Option("--markdown", help="Write the results page for the docs site here instead (e.g. docs/results/smoke.md): the folder, preset and code that made it, the closed-loop tables, Table 4 in the paper's layout, the verdicts, the validation tables and the DAgger ablation.")] = None,
 ) -> None:
-    """Rebuild the report of a results folder from what is on disk."""
+    """Rebuild the report of a results folder from what is on disk (or, with --markdown, write
+    its results page for the docs site)."""
+    if markdown is not None:
+        from causalnav.report.page import write_results_page
+
+        command = f"causalnav report {results} --markdown {markdown}"
+        typer.echo(f"results page: {write_results_page(results, markdown, command=command)}")
+        return
     from causalnav.report import build_report
 
     typer.echo(f"report: {build_report(results)}")

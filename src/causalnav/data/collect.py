@@ -103,7 +103,8 @@ class CollectConfig:
     ``noise_hold``: seconds each noise draw is held (time-correlated); ``start_yaw_offset``:
     the target starts at least this many degrees off the camera axis (still in view; tasks
     with a static target: ``static``, ``static-detour``, ``occlusion``); ``target_size``: the
-    edge of their red cube, m (the paper's voxel: 1.0).
+    edge of the red cube, m (the paper's voxel: 1.0; every task with the option: those, chase's
+    moving cube and hiking's blazes).
     """
 
     task: str = "static"
@@ -181,10 +182,13 @@ class CollectConfig:
     def task_options(self) -> dict[str, Any]:
         """Fields of the task's config set by the collection (``start_yaw_offset``,
         ``target_size``), only those away from the task's defaults."""
+        from causalnav.tasks.protocol import task_names, task_option_names
+
         options: dict[str, Any] = {}
-        if self.start_yaw_offset:
+        known = task_option_names(self.task) if self.task in task_names() else frozenset()
+        if self.start_yaw_offset and "min_bearing_deg" in known:  # a task with a static target
             options["min_bearing_deg"] = float(self.start_yaw_offset)
-        if self.target_size != TARGET_SIZE_M:
+        if self.target_size != TARGET_SIZE_M and "target_size" in known:  # static, chase, hiking, ...
             options["target_size"] = float(self.target_size)
         return options
 

@@ -1,6 +1,6 @@
 """Presets of ``causalnav reproduce``: versioned TOML files that say how big each stage is.
 
-``smoke``, ``quick`` and ``paper`` ship in ``causalnav/reproduce/presets/``; a path to a file
+``smoke``, ``quick``, ``table4``, ``table4-bc``, ``recover`` and ``paper`` ship in ``causalnav/reproduce/presets/``; a path to a file
 of the same form works too (copy one and edit it). :func:`load_preset` validates every key:
 an unknown one is named with the allowed ones.
 
@@ -27,7 +27,7 @@ else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
 PRESET_VERSION = 1
-PRESET_NAMES = ("smoke", "quick", "table4", "paper", "recover")
+PRESET_NAMES = ("smoke", "quick", "table4", "table4-bc", "paper", "recover")
 #: The protocol each recording yaw rule is flown under.
 PROTOCOL_OF_YAW = {"target": "paper", "velocity": "free"}
 
@@ -44,9 +44,37 @@ def _positive(owner: str, name: str, value: Any, zero: bool = False) -> int:
     return value
 
 
+def _seed_list(name: str, value: Any) -> tuple[int, ...]:
+    if not isinstance(value, list | tuple) or not value:
+        raise ConfigError(f"[train] {name} = {value!r} must be a non-empty list of integers")
+    return tuple(_positive("train", name, s, zero=True) for s in value)
+
+
+def _per_task(owner: str, name: str, value: Any, tasks: tuple[str, ...] | None,
+              check: Any) -> dict[str, Any]:
+    """A table of task -> setting (``check(key, v)`` validates and converts each), keyed by
+    registered tasks (and, when ``tasks`` is given, tasks the preset collects)."""
+    from causalnav.tasks.protocol import task_names
+
+    if not isinstance(value, dict):
+        raise ConfigError(f"[{owner}] {name} = {value!r} must be a table of task -> setting, "
+                          f"e.g. {name} = {{ static = ... }}")
+    out: dict[str, Any] = {}
+    for task, v in value.items():
+        if task not in task_names():
+            raise ConfigError(f"[{owner}] {name}: unknown task {task!r}; known: {', '.join(task_names())}")
+        if tasks is not None and task not in tasks:
+            raise ConfigError(f"[{owner}] {name} names {task!r}, which [data] tasks does not collect "
+                              f"({', '.join(tasks)}); remove it or add the task")
+        out[task] = check(f"{name}.{task}", v)
+    return out
+
+
 @dataclass(frozen=True)
 class DataStage:
-    """What to collect: every task x world x yaw rule is one dataset of ``episodes`` episodes."""
+    """What to collect: every task x world x yaw rule is one dataset of ``episodes`` episodes
+    (``task_episodes``: a task's own number instead, e.g. ``task_episodes = { hiking = 60 }``
+    for a task whose episodes are long; see :meth:`episodes_for`)."""
 
     tasks: tuple[str, ...] = ("static",)
     worlds: tuple[str, ...] = ("forest",)
@@ -59,6 +87,7 @@ class DataStage:
     noise_hold: float = 0.5
     start_yaw_offset: float = 0.0
     target_size: float = TARGET_SIZE_M
+    task_episodes: dict[str, int] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         from causalnav.expert.shadow import NoiseConfig
@@ -80,6 +109,8 @@ class DataStage:
             if rule not in PROTOCOL_OF_YAW:
                 raise ConfigError(f"[data] yaw: {rule!r} is not one of {', '.join(PROTOCOL_OF_YAW)}")
         _positive("data", "episodes", self.episodes)
+        object.__setattr__(self, "task_episodes", _per_task("data", "task_episodes", self.task_episodes, self.tasks,
+                                                            lambda name, v: _positive("data", name, v)))
         _positive("data", "workers", self.workers)
         conv_output_shape(_positive("data", "image_size", self.image_size))
         resolve_weather_name(self.weather)
@@ -88,13 +119,19 @@ class DataStage:
 
         StaticConfig(min_bearing_deg=self.start_yaw_offset, target_size=self.target_size)
 
+    def episodes_for(self, task: str) -> int:
+        """Episodes of ``task``'s datasets: its ``task_episodes``, else ``episodes``."""
+        return self.task_episodes.get(task, self.episodes)
+
 
 @dataclass(frozen=True)
 class TrainStage:
     """Every model x seed on every dataset (the paper's protocol, sizes from here).
 
     ``settings`` are the model settings of ``train --set`` for every model (a TOML inline table,
-    e.g. ``settings = { readout = "keypoints" }``)."""
+    e.g. ``settings = { readout = "keypoints" }``). ``task_seeds`` gives a task its own training
+    seeds instead of ``seeds`` (e.g. ``task_seeds = { static = [0, 1] }``: two seeds where the
+    claims are judged, ``seeds`` for the other tasks); see :meth:`seeds_for`."""
 
     models: tuple[str, ...] = ("ncp", "cnn")
     seeds: tuple[int, ...] = (0,)
@@ -104,6 +141,7 @@ class TrainStage:
     batch_size: int = 8
     label: str = "displacement"
     settings: dict[str, Any] = field(default_factory=dict)
+    task_seeds: dict[str, tuple[int, ...]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         from causalnav.data.windows import check_label_kind
@@ -122,15 +160,27 @@ class TrainStage:
         if not isinstance(seeds, list | tuple) or not seeds:
             raise ConfigError(f"[train] seeds = {seeds!r} must be a non-empty list of integers")
         object.__setattr__(self, "seeds", tuple(_positive("train", "seeds", s, zero=True) for s in seeds))
+        object.__setattr__(self, "task_seeds", _per_task("train", "task_seeds", self.task_seeds, None, _seed_list))
         for name in ("epochs", "window", "stride", "batch_size"):
             _positive("train", name, getattr(self, name))
+
+    def seeds_for(self, task: str) -> tuple[int, ...]:
+        """The training seeds of the runs on ``task``'s data: its ``task_seeds``, else ``seeds``."""
+        return self.task_seeds.get(task, self.seeds)
 
 
 @dataclass(frozen=True)
 class EvaluateStage:
-    """Closed-loop cells flown by every trained run (on the cells of its task) and the baselines."""
+    """Closed-loop cells flown by every trained run (on the cells of its task) and the baselines.
+
+    ``ood``: out-of-distribution cells (:mod:`causalnav.evaluation.ood`), flown the same way;
+    a name may give the world it is flown in (``static-clear@neighborhood``), else the run's
+    training world; ``["ood"]`` is the follow-up paper's set (neighborhood, dusk, snow, noise,
+    motion blur, 25-40 m targets). ``causalnav table ood`` and the report compare them with
+    ``static-clear``."""
 
     cells: tuple[str, ...] = ("static-clear",)
+    ood: tuple[str, ...] = ()
     trials: int = 2
     baselines: tuple[str, ...] = ("expert", "straight", "forward")
     interventions: tuple[str, ...] = ()
@@ -140,11 +190,14 @@ class EvaluateStage:
     def __post_init__(self) -> None:
         from causalnav.evaluation.cells import resolve_cells
         from causalnav.evaluation.interventions import INTERVENTIONS
+        from causalnav.evaluation.ood import cells_by_world
         from causalnav.pilots import BASELINES
 
-        for name in ("cells", "baselines", "interventions"):
+        for name in ("cells", "baselines", "interventions", "ood"):
             object.__setattr__(self, name, _strings("evaluate", name, getattr(self, name)))
         resolve_cells(self.cells)
+        if self.ood:
+            cells_by_world(self.ood, "forest")
         for b in self.baselines:
             if b not in BASELINES:
                 raise ConfigError(f"[evaluate] baselines: {b!r} is not one of {', '.join(BASELINES)}")
@@ -221,6 +274,10 @@ class Preset:
             raise ConfigError(f"preset {self.name!r} has version {self.version!r}; this causalnav "
                               f"reads version {PRESET_VERSION}: start from a shipped preset")
         _positive("preset", "seed", self.seed, zero=True)
+        stray = sorted(set(self.train.task_seeds) - set(self.data.tasks))
+        if stray:
+            raise ConfigError(f"[train] task_seeds names {', '.join(map(repr, stray))}, which [data] tasks "
+                              f"does not collect ({', '.join(self.data.tasks)}); remove it or add the task")
         from causalnav.models.config import ModelConfig
 
         for model in self.train.models:  # the settings must mean something to every model
