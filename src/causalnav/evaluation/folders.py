@@ -43,7 +43,9 @@ def cell_settings(config: EvalConfig, pilot: PilotSpec, cell: EvalCell) -> dict[
             "intervention": config.intervention,
             "intervention_s": config.intervention_s if config.intervention else None,
             # only when set, so that folders flown before the option resume
-            **({"task_options": config.task_options(cell.task)} if config.task_options(cell.task) else {})}
+            # as JSON holds them (a range's tuple as a list), so that a rerun compares equal
+            **({"task_options": json.loads(json.dumps(config.task_options(cell.task)))}
+               if config.task_options(cell.task) else {})}
 
 
 def flown_as(spec: str, protocol: str, cell: EvalCell) -> tuple[str, EvalCell]:

@@ -31,7 +31,7 @@ if TYPE_CHECKING:
     from causalnav.sim.contract import FlightEnv
 
 #: The tasks an intervention can change (a static target cube).
-STATIC_TASKS = ("static", "static-detour", "occlusion")
+STATIC_TASKS = ("static", "static-detour", "static-far", "occlusion")
 #: Heading error under which the drone counts as facing the new target, degrees.
 RETARGET_DEG = 15.0
 #: The marker used as the distractor: the last hiking blaze (a red cube like the target).

@@ -2,8 +2,8 @@
 judged on, the Task protocol and registry, and the one rollout loop that flies a pilot through
 them.
 
-Importing the package registers ``static``, ``static-detour``, ``occlusion``, ``chase`` and
-``hiking``.
+Importing the package registers ``static``, ``static-detour``, ``static-far``, ``occlusion``,
+``chase`` and ``hiking``.
 """
 
 from __future__ import annotations
@@ -11,6 +11,7 @@ from __future__ import annotations
 from causalnav.tasks.base import NavTask
 from causalnav.tasks.chase import ChaseConfig, ChaseTask
 from causalnav.tasks.detour import DetourConfig, DetourTask
+from causalnav.tasks.far import FarStaticTask
 from causalnav.tasks.hiking import HikingConfig, HikingTask
 from causalnav.tasks.occlusion import OcclusionConfig, OcclusionTask
 from causalnav.tasks.protocol import TASKS, Task, make_task, register_task, task_names
@@ -24,6 +25,7 @@ __all__ = [
     "ChaseTask",
     "DetourConfig",
     "DetourTask",
+    "FarStaticTask",
     "HikingConfig",
     "HikingTask",
     "NavTask",
