@@ -36,6 +36,29 @@ def validation_command(
     console.print(f"wrote {md_path} and {csv_path}")
 
 
+@table_app.command("ood")
+def ood_command(
+    evals: Annotated[list[Path], typer.Argument(help="Evaluation folder(s) written by causalnav evaluate (e.g. --cells ood).")],
+    out: Annotated[Path | None, typer.Option("--out", "-o", help="Folder for ood.md/.csv (default: the first EVALS).")] = None,
+    world: Annotated[str, typer.Option(help="The training world: the reference cell's, and the runs shown (trained on static there).")] = "forest",
+) -> None:
+    """Out of distribution: success per family x condition beside the baselines, each family's
+    drop from static clear in the training world (Newcombe's 95% interval), and the verdict."""
+    from rich.console import Console
+
+    from causalnav.evaluation.ood_table import build_ood_table
+    from causalnav.report.ood import ood_finding
+
+    table = build_ood_table(evals, world=world)
+    console = Console()
+    for rich_table in table.rich_tables():
+        console.print(rich_table)
+    finding = ood_finding(table)
+    console.print(f"{finding.claim}: {finding.verdict} ({finding.reason()})", highlight=False)
+    md, csv = table.write(out if out is not None else evals[0])
+    console.print(f"wrote {md} and {csv}")
+
+
 def register(app: typer.Typer) -> None:
     """Add this module's commands to the top-level app."""
     app.add_typer(table_app, name="table")

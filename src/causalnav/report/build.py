@@ -22,6 +22,7 @@ from pathlib import Path
 from causalnav.errors import DataError
 from causalnav.report import sections
 from causalnav.report.document import REPORT_DIR, Report, table
+from causalnav.report.ood import ood_section
 
 
 def _versions() -> dict[str, str]:
@@ -92,6 +93,7 @@ def build_report(results: Path, seconds: dict[str, float] | None = None,
     sections.worlds(report, results)
     sections.validation(report, results)
     sections.closed_loop(report, results, closed)
+    ood_section(report, results)
     sections.recover(report, results)
     sections.analysis(report, results)
     out = results / REPORT_DIR

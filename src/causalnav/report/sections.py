@@ -258,4 +258,7 @@ def findings(results: Path, table: Any) -> list[Finding]:
     attention = _attention_rows(results)
     if attention:
         out.append(attention_findings(attention))
+    from causalnav.report.ood import ood_findings
+
+    out += ood_findings(results)  # the follow-up paper's claim, where static cells flew out of distribution
     return out
