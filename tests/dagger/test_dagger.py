@@ -133,8 +133,14 @@ def test_an_interrupted_dagger_run_resumes_to_the_same_datasets_and_weights(lear
     use = next(f for f in findings(results, closed_loop_table(results)) if f.claim == USE_CLAIM)
     assert any(e.startswith("learning to recover, static-clear: static-forest/cnn DAgger round 1")
                for e in use.evidence)
+    import causalnav.dagger
+
+    reads = []
+    real_rows = causalnav.dagger.dagger_rows
+    monkeypatch.setattr(causalnav.dagger, "dagger_rows", lambda out: reads.append(out) or real_rows(out))
     text = (build_report(results).parent / "report.md").read_text()
     assert "## Learning to recover (DAgger)" in text and "### static-forest/cnn" in text
+    assert len(reads) == 1  # the DAgger folder is read once per report
 
 
 def test_bad_dagger_settings_say_what_to_do(learner, tmp_path):

@@ -63,7 +63,9 @@ def attention_command(
         method=method, dilate=dilate, min_pixels=min_pixels, progress=progress,
     ))  # fmt: skip
     console = Console()
-    console.print(result.table.rich_table())
+    from causalnav.cli.table import print_tables
+
+    print_tables([result.table.rich_table()])  # to a pipe or a file as Markdown: whole headers
     console.print("wrote " + ", ".join(str(p) for p in result.files.values()))
 
 

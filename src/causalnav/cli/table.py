@@ -1,16 +1,60 @@
 """`causalnav table ...`: result tables. ``table validation`` is the paper's Tables 1-3.
 
 Other modules may add commands to :data:`table_app` (e.g. the closed-loop success table).
+Every command prints its tables through :func:`print_tables`: Rich tables on a terminal, their
+Markdown when stdout is a pipe or a file (where Rich, without a terminal's width, would cut the
+column names to fit 80 columns).
 """
 
 from __future__ import annotations
 
+import sys
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
 table_app = typer.Typer(help="Result tables (Markdown + CSV).", no_args_is_help=True)
+
+
+def _plain(cell: Any) -> str:
+    """A Rich cell (markup string or ``Text``) as plain text, ``|`` escaped for Markdown."""
+    from rich.text import Text
+
+    if isinstance(cell, Text):
+        text = cell.plain
+    elif isinstance(cell, str):
+        text = Text.from_markup(cell).plain
+    else:
+        text = str(cell)
+    return text.replace("|", "\\|").replace("\n", " ")
+
+
+def markdown_of(table: Any) -> str:
+    """A ``rich.table.Table`` as Markdown: its title as a heading, every column name whole, every
+    row, its caption below."""
+    header = [_plain(column.header) for column in table.columns]
+    lines = [f"### {_plain(table.title)}", ""] if table.title else []
+    lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for row in zip(*(list(column.cells) for column in table.columns), strict=True):
+        lines.append("| " + " | ".join(_plain(cell) for cell in row) + " |")
+    if table.caption:
+        lines += ["", _plain(table.caption)]
+    return "\n".join(lines) + "\n"
+
+
+def print_tables(tables: Iterable[Any]) -> None:
+    """Print Rich tables to a terminal as they are; to a pipe or a file as Markdown (whole
+    column names, one table after another)."""
+    if sys.stdout.isatty():
+        from rich.console import Console
+
+        console = Console()
+        for table in tables:
+            console.print(table)
+        return
+    typer.echo("\n".join(markdown_of(table) for table in tables))
 
 
 @table_app.command("validation")
@@ -20,20 +64,13 @@ def validation_command(
 ) -> None:
     """Best validation loss per model x task x world, mean ± std over seeds, beside the paper's;
     then per task x world the held-out test loss and the verdict against the best constant."""
-    import sys
-
-    from rich.console import Console
-
     from causalnav.training.validation_table import LEGEND, build_validation_table
 
     table = build_validation_table(runs)
-    # a pipe or a file gets the wide tables whole; a terminal keeps its own width
-    console = Console(width=None if sys.stdout.isatty() else 160)
-    for rich_table in table.rich_tables():
-        console.print(rich_table)
-    console.print(LEGEND, highlight=False)
+    print_tables(table.rich_tables())
+    typer.echo(LEGEND)
     md_path, csv_path = table.write(out if out is not None else runs)
-    console.print(f"wrote {md_path} and {csv_path}")
+    typer.echo(f"wrote {md_path} and {csv_path}")
 
 
 @table_app.command("ood")

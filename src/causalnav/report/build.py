@@ -75,7 +75,8 @@ def build_report(results: Path, seconds: dict[str, float] | None = None,
                f"NeurIPS 2021), reproduced on causalnav's MuJoCo simulator; written "
                f"{time.strftime('%Y-%m-%d %H:%M')} by the code from the folders under `{results}`.")
     closed = sections.closed_loop_table(results)
-    findings = sections.findings(results, closed)
+    dagger = sections.dagger_folders(results)  # read once: the findings and the section share it
+    findings = sections.findings(results, closed, dagger)
     sections.glance(report, findings, closed)
     report.add("## Findings: the evidence for each verdict\n\nTwo success rates are told apart only "
                "when the 95% interval of their difference excludes 0 (Newcombe's, from the Wilson "
@@ -94,7 +95,7 @@ def build_report(results: Path, seconds: dict[str, float] | None = None,
     sections.validation(report, results)
     sections.closed_loop(report, results, closed)
     ood_section(report, results)
-    sections.recover(report, results)
+    sections.recover(report, results, dagger)
     sections.analysis(report, results)
     out = results / REPORT_DIR
     (out / "report.md").write_text(report.markdown())

@@ -143,8 +143,9 @@ def closed_loop(report: Report, results: Path, table: Any) -> None:
         report.add("**Flights** (annotated videos: target and future path drawn)\n\n" + "\n".join(links))
 
 
-def _dagger_folders(results: Path) -> list[tuple[str, list[Any]]]:
-    """(name, rows) of every DAgger folder under ``results/dagger`` that holds an evaluation."""
+def dagger_folders(results: Path) -> list[tuple[str, list[Any]]]:
+    """(name, rows) of every DAgger folder under ``results/dagger`` that holds an evaluation
+    (read once per report: :func:`recover` and :func:`findings` take what this returns)."""
     from causalnav.dagger import dagger_rows
     from causalnav.errors import DataError
 
@@ -158,12 +159,13 @@ def _dagger_folders(results: Path) -> list[tuple[str, list[Any]]]:
     return found
 
 
-def recover(report: Report, results: Path) -> None:
+def recover(report: Report, results: Path, folders: list[tuple[str, list[Any]]] | None = None) -> None:
     """Learning to recover: success per DAgger round per model with intervals, beside the
-    baselines flown on the same evaluation seeds."""
+    baselines flown on the same evaluation seeds (``folders``: :func:`dagger_folders`, read
+    here when not given)."""
     from causalnav.dagger.table import figure, markdown
 
-    folders = _dagger_folders(results)
+    folders = dagger_folders(results) if folders is None else folders
     if not folders:
         return
     report.add("## Learning to recover (DAgger)\n\nEach round the learner flies with the expert "
@@ -240,15 +242,16 @@ def _validation_rows(results: Path) -> list[dict[str, Any]]:
     return rows
 
 
-def findings(results: Path, table: Any) -> list[Finding]:
-    """Every claim's verdict, from the tables on disk (``table``: :func:`closed_loop_table`)."""
+def findings(results: Path, table: Any, dagger: list[tuple[str, list[Any]]] | None = None) -> list[Finding]:
+    """Every claim's verdict, from the tables on disk (``table``: :func:`closed_loop_table`;
+    ``dagger``: :func:`dagger_folders`, read here when not given)."""
     out: list[Finding] = []
     validation_rows = _validation_rows(results)
     if validation_rows:
         out.append(validation_findings(validation_rows))
     if table is not None:
         out += closed_loop_findings(table)
-    dagger = _dagger_folders(results)
+    dagger = dagger_folders(results) if dagger is None else dagger
     if dagger:
         use = next((f for f in out if f.claim == USE_CLAIM), None)
         if use is None:
