@@ -1,5 +1,6 @@
 """Training labels: the direction of the next displacement in the drone's heading frame, or
-(:func:`target_labels`) the direction to the task's target from each record.
+(:func:`target_labels`) the direction to the task's target from each record (an error, never a
+NaN label, for a task with no target).
 
 For record i, ``d_i = p(i+1) - p(i)`` (world frame, metres) is rotated by ``-yaw(i)`` about the
 world z axis (the heading frame: x forward, y left, z up; roll and pitch are ignored) and scaled
@@ -12,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from causalnav.errors import DataError
 from causalnav.geometry import quaternion_yaw, world_to_heading
 
 #: Displacements shorter than this (metres per record) count as zero-length.
@@ -45,16 +47,31 @@ def direction_labels(
     return unit[idx].astype(np.float32)
 
 
-def target_labels(position: np.ndarray, target: np.ndarray, quaternion: np.ndarray) -> np.ndarray | None:
+def target_labels(position: np.ndarray, target: np.ndarray, quaternion: np.ndarray,
+                  task: str | None = None, where: str = "") -> np.ndarray:
     """Labels ``float32 (T, 3)``: the unit vector from the drone to the target at each record, in
     its heading frame (x forward, y left, z up), from the recorded (privileged) state.
 
-    The straight line a pilot that sees the target would fly; NaN where the record has no
-    target (or sits on it). ``None`` when no record has one.
+    ``target (T, 3)`` is the task's ``face`` recorded at each step (static and occlusion: the
+    target cube, also while it is hidden; chase: the cube on the look-ahead point; hiking: the
+    blaze being flown to): the straight line a pilot that sees it would fly. A record sitting on
+    its target (closer than :data:`ZERO_DISPLACEMENT_M`) is NaN, which the loss leaves out.
+
+    Raises ``DataError`` naming ``task`` (and ``where``, e.g. the episode) when any record has no
+    target (a NaN row): such a task has nothing to label, and its records are never trained on
+    as NaN labels.
     """
-    d = np.asarray(target, dtype=np.float64) - np.asarray(position, dtype=np.float64)
+    target = np.asarray(target, dtype=np.float64)
+    missing = ~np.isfinite(target).all(axis=1)
+    if missing.any():
+        at = f" ({where})" if where else ""
+        raise DataError(
+            f"task {task or 'unknown'!r} has no target to label at {int(missing.sum())} of {len(target)} "
+            f"records{at}: --label target needs the task's target (its `face`) at every record; "
+            "train this data with --label expert or --label displacement")
+    d = target - np.asarray(position, dtype=np.float64)
     local = world_to_heading(d, quaternion_yaw(np.asarray(quaternion)))
     with np.errstate(invalid="ignore", divide="ignore"):
         norm = np.linalg.norm(local, axis=1, keepdims=True)
         unit = np.where(norm > ZERO_DISPLACEMENT_M, local / norm, np.nan)
-    return unit.astype(np.float32) if np.isfinite(unit).all(axis=1).any() else None
+    return unit.astype(np.float32)

@@ -166,7 +166,8 @@ class WindowDataset(TorchDataset[tuple[torch.Tensor, torch.Tensor]]):
             return direction_labels(self.dataset.read(slot, POSITION), self.dataset.read(slot, QUATERNION))
         if self.label == "target":
             return target_labels(self.dataset.read(slot, POSITION), self.dataset.read(slot, TARGET),
-                                 self.dataset.read(slot, QUATERNION))
+                                 self.dataset.read(slot, QUATERNION), task=self.dataset.attrs(slot).get("task"),
+                                 where=f"episode {self.dataset.entry(slot).name} of {self.dataset.root}")
         if not self.dataset.has_expert_labels(slot):
             raise DataError(
                 f"episode {self.dataset.entry(slot).name} of {self.dataset.root} holds no expert "

@@ -132,6 +132,11 @@ def pair_records(a: Sequence[Record], b: Sequence[Record]) -> tuple[PairedCounts
     return PairedCounts(counts[0], counts[1], counts[2], counts[3]), ""
 
 
+def p_text(p: float) -> str:
+    """``"=0.25"``, or ``"<1e-06"`` below that."""
+    return "<1e-06" if p < 1e-6 else f"={p:.2g}"
+
+
 def _seeds(seeds: Sequence[int]) -> str:
     return str(seeds[0]) if len(seeds) == 1 else "{" + ", ".join(map(str, seeds)) + "}"
 
@@ -185,9 +190,9 @@ class CellComparison:
         if self.paired is not None:
             t = self.paired
             how = (f"paired on {t.n} starts (both {t.both}, only {self.a} {t.only_a}, only {self.b} "
-                   f"{t.only_b}, neither {t.neither}), McNemar p={self.p_value():.2g}")
+                   f"{t.only_b}, neither {t.neither}), McNemar p{p_text(self.p_value())}")
         else:
-            how = f"unpaired ({self.why_unpaired}), Fisher p={self.p_value():.2g}"
+            how = f"unpaired ({self.why_unpaired}), Fisher p{p_text(self.p_value())}"
         return f"{self.a} - {self.b} {100 * self.difference:+.0f} points [{100 * low:+.0f}, {100 * high:+.0f}], {how}"
 
 
@@ -285,7 +290,7 @@ class Pooled:
         unit = unit if len(self.cells) != 1 else unit.removesuffix("s")
         how = "paired" if self.paired else "unpaired"
         return (f"pooled {100 * self.difference:+.0f} points [{100 * low:+.0f}, {100 * high:+.0f}] over "
-                f"{len(self.cells)} {unit} ({how}, {self.n} starts, CMH p={self.cmh():.2g}); "
+                f"{len(self.cells)} {unit} ({how}, {self.n} starts, CMH p{p_text(self.cmh())}); "
                 f"apart in {apart}, in the same direction in {same}")
 
 

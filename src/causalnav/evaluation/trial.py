@@ -27,6 +27,13 @@ if TYPE_CHECKING:
     from causalnav.tasks.engine import Flight
 
 
+#: The task's own measures copied from its last ``info`` into a trial's record, where the task
+#: has them (hiking: blazes reached of ``n_blazes``; chase: the share of the path followed;
+#: occlusion: its kind and whether the target was hidden in flight). Records written before
+#: they existed simply lack them.
+TASK_MEASURES = ("markers_reached", "n_blazes", "path_fraction", "occlusion", "target_hidden")
+
+
 @lru_cache(maxsize=16)
 def _pilot(spec: str, protocol: str) -> Pilot:
     from causalnav.pilots import make_pilot
@@ -84,6 +91,7 @@ def fly_trial(job: TrialJob) -> dict[str, Any]:
             "success": outcome.success, "reason": outcome.reason, "steps": outcome.steps,
             "sim_time": outcome.sim_time, "path_length": outcome.path_length,
             "min_clearance": outcome.min_clearance, "final_distance": outcome.final_distance}
+        record.update({k: outcome.task[k] for k in TASK_MEASURES if k in outcome.task})
         if change is not None:
             record.update(change.summary())
         if recorder is not None and outcome.steps > 0:

@@ -13,6 +13,7 @@ from causalnav.errors import ConfigError
 from causalnav.planning.pursuit import PurePursuit, PursuitConfig
 from causalnav.planning.spline import SplinePath
 from causalnav.planning.voxel_map import MapConfig, VoxelMap
+from causalnav.sim.contract import check_marker_size
 from causalnav.tasks.base import (
     NavTask,
     check_positive,
@@ -26,6 +27,8 @@ if TYPE_CHECKING:
     from causalnav.sim.contract import FlightEnv
 
 TARGET = 0
+#: the path counts as followed up to a point while the drone is within this distance of it, m
+FOLLOW_RADIUS_M = 2.0
 _MOVES = np.array(
     [(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1) if (i, j, k) != (0, 0, 0)],
     dtype=np.float64,
@@ -51,6 +54,7 @@ class ChaseConfig:
             (vertically: the map's inflation), so that obstacles seen later rarely land on the
             fixed path; the spline is checked with the map's own inflation.
         success_radius: the task succeeds when the drone is this close to the path's end, m.
+        target_size: edge of the red cube, m (None: the env's own; the paper's voxel: 1.0).
         map: the lidar voxel cache the walk is checked against.
     """
 
@@ -64,8 +68,11 @@ class ChaseConfig:
     clearance: int = 2
     success_radius: float = 1.5
     map: MapConfig = field(default_factory=MapConfig)
+    target_size: float | None = None
 
     def __post_init__(self) -> None:
+        if self.target_size is not None:
+            check_marker_size(self.target_size, f"target size {self.target_size!r}", " (the paper's voxel: 1.0)")
         check_range(self, "length")
         check_range(self, "height")
         check_positive(self, "min_voxels", "attempts", "knot_every", "lookahead", "success_radius")
@@ -129,7 +136,10 @@ class ChaseTask(NavTask):
     nearest point) of a 20-30 m spline from a random walk with momentum over free, unvisited
     voxels of the initial lidar map (the first attempt starts along the camera's heading, later
     ones turn ever wider); the path is fixed for the episode (:attr:`route`). Success:
-    the drone within ``success_radius`` of the path's end. Phase is always 0."""
+    the drone within ``success_radius`` of the path's end. Phase is always 0.
+    ``info["path_fraction"]``: the share of the route's length followed, the furthest pursuit
+    progress reached while within :data:`FOLLOW_RADIUS_M` of the path, over its length (1.0 at
+    success)."""
 
     name = "chase"
 
@@ -137,10 +147,12 @@ class ChaseTask(NavTask):
         super().__init__(config or ChaseConfig())
         self.pursuit: PurePursuit | None = None
         self.attempts_used = 0
+        self.followed = 0.0  # m of the route followed (see the class docstring)
 
     def place(self, env: FlightEnv, rng: np.random.Generator) -> None:
         cfg: ChaseConfig = self.config
         start = np.asarray(env.position, dtype=np.float64)
+        self.followed = 0.0
         for attempt in range(1, cfg.attempts + 1):
             length = float(rng.uniform(*cfg.length))
             # first along the camera's heading, then ever wider to the sides; the later half of
@@ -165,6 +177,8 @@ class ChaseTask(NavTask):
                                     min_speed=1.0)
         self.pursuit = PurePursuit(pursuit_cfg)
         self.pursuit.set_path(self.route, start)
+        if cfg.target_size is not None:
+            env.set_marker_size(TARGET, cfg.target_size)
         self._move_cube(env)
 
     def fit(self, start: NDArray[np.float64], walk: NDArray[np.float64]) -> SplinePath | None:
@@ -185,10 +199,15 @@ class ChaseTask(NavTask):
         self.goal = cube
 
     def progress(self, env: FlightEnv) -> float:
-        assert self.route is not None
+        assert self.route is not None and self.pursuit is not None
         self._move_cube(env)
-        if np.linalg.norm(np.asarray(env.position) - self.route.end) < self.config.success_radius:
+        pos = np.asarray(env.position, dtype=np.float64)
+        s = self.pursuit.progress
+        if np.linalg.norm(pos - self.route.at(s)) <= FOLLOW_RADIUS_M:
+            self.followed = max(self.followed, s)
+        if np.linalg.norm(pos - self.route.end) < self.config.success_radius:
             self.success = True
+            self.followed = self.route.length
             return 1.0
         return 0.0
 
@@ -201,4 +220,6 @@ class ChaseTask(NavTask):
     def info(self) -> dict[str, Any]:
         out = super().info()
         out["path_attempts"] = self.attempts_used
+        if self.route is not None:
+            out["path_fraction"] = float(min(1.0, self.followed / max(self.route.length, 1e-9)))
         return out

@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 from causalnav.errors import ConfigError
 from causalnav.planning.planner import PlannerConfig, plan_path
 from causalnav.planning.voxel_map import MapConfig
+from causalnav.sim.contract import check_marker_size
 from causalnav.tasks.base import NavTask, check_positive, check_range
 from causalnav.tasks.protocol import register_task
 from causalnav.tasks.rollout import NO_BLAZES
@@ -45,6 +46,7 @@ class HikingConfig:
         reach_radius: a blaze counts as reached within this distance of the drone, m; the
             expert plans to a free voxel within ``reach_radius - 0.6`` m of it.
         map: the lidar voxel cache the blazes are placed from.
+        target_size: edge of every blaze's red cube, m (None: the env's own; the paper's voxel: 1.0).
     """
 
     n_markers: int = 3
@@ -55,8 +57,11 @@ class HikingConfig:
     surface_offset: float = 0.3
     reach_radius: float = 3.0
     map: MapConfig = field(default_factory=MapConfig)
+    target_size: float | None = None
 
     def __post_init__(self) -> None:
+        if self.target_size is not None:
+            check_marker_size(self.target_size, f"target size {self.target_size!r}", " (the paper's voxel: 1.0)")
         check_range(self, "height")
         check_positive(self, "n_markers", "min_separation", "choices", "max_tests")
         if not self.reach_radius > 1.0:
@@ -129,7 +134,8 @@ class HikingTask(NavTask):
     the drone reaches each in turn. ``phase`` = index of the blaze being flown to; success when
     the last is reached. :attr:`goal` is the current blaze, to be reached within
     :attr:`goal_radius`; a candidate blaze is accepted only when the initial map has a path to
-    it from the previous one's stop (the path's end)."""
+    it from the previous one's stop (the path's end). ``info["markers_reached"]``: how many
+    blazes were reached so far (``n_blazes`` at success)."""
 
     name = "hiking"
 
@@ -157,6 +163,8 @@ class HikingTask(NavTask):
         self.blazes, self.stops = found
         self.n_phases = len(self.blazes)
         for i, b in enumerate(self.blazes):
+            if cfg.target_size is not None:
+                env.set_marker_size(FIRST_BLAZE + i, cfg.target_size)
             env.set_marker(FIRST_BLAZE + i, b)
         self.face = self.goal = self.blazes[0]
 
@@ -182,4 +190,5 @@ class HikingTask(NavTask):
     def info(self) -> dict[str, Any]:
         out = super().info()
         out["n_blazes"] = len(self.blazes)
+        out["markers_reached"] = int(self.phase) + int(self.success) if len(self.blazes) else 0
         return out

@@ -73,7 +73,9 @@ class OcclusionTask(StaticTask):
     comes into view on the way. The camera's depth image confirms it: a surface lies in front
     of the cube's centre and corners. Where no such voxel exists, a visible target is removed
     from the scene during ``hide_window`` (see :class:`OcclusionConfig`). The expert does not
-    keep the target in sight while planning. ``info["occlusion"]`` says which kind was used."""
+    keep the target in sight while planning. ``info["occlusion"]`` says which kind was used and
+    ``info["target_hidden"]`` whether the flight has flown with the target hidden so far (from
+    the start, or once the hide window began)."""
 
     name = "occlusion"
     keep_visible = False
@@ -82,6 +84,7 @@ class OcclusionTask(StaticTask):
         super().__init__(config or OcclusionConfig())
         self.occlusion: str | None = None
         self._start: NDArray[np.float64] | None = None
+        self.was_hidden = False
 
     def choose(self, env: FlightEnv, candidates: NDArray[np.float64], sight: NDArray[np.bool_]) -> int | None:
         depth: NDArray[np.float32] | None = None
@@ -117,6 +120,7 @@ class OcclusionTask(StaticTask):
         self._start = np.asarray(env.position, dtype=np.float64)
         self.occlusion = None
         super().place(env, rng)
+        self.was_hidden = self.occlusion == START_HIDDEN
         if self.failure is not None:
             self.failure = NO_OCCLUDED_TARGET
 
@@ -125,6 +129,7 @@ class OcclusionTask(StaticTask):
             lo, hi = self.config.hide_window
             if lo <= float(env.time) < hi:
                 env.hide_marker(TARGET)
+                self.was_hidden = True
             else:
                 env.set_marker(TARGET, self.target)
         return super().progress(env)
@@ -133,4 +138,5 @@ class OcclusionTask(StaticTask):
         out = super().info()
         out["occlusion"] = self.occlusion
         out["occluded_at_start"] = self.occlusion == START_HIDDEN
+        out["target_hidden"] = bool(self.was_hidden)
         return out
