@@ -37,7 +37,7 @@ RULES: dict[str, tuple[tuple[str, ...] | str, tuple[str, ...]]] = {
     "planning": ((), ()),
     "tasks": (("planning", "sim.contract"), ()),
     "sim": (("worlds", "weather", "tasks.protocol"), ()),
-    "expert": (("planning", "tasks", "sim.contract"), ()),
+    "expert": (("planning", "tasks", "sim.contract", "data.schema"), ()),
     "data": (("worlds", "weather", "planning", "sim", "tasks", "expert"), ()),
     "models": ((), LIGHTNING),
     "pilots": (("sim.contract", "tasks", "expert", "models"), LIGHTNING),

@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from causalnav.data.schema import FLOWN_BY_EXPERT, FLOWN_BY_LEARNER, FLOWN_BY_NAMES, FLOWN_BY_NOISE
 from causalnav.errors import ConfigError
 from causalnav.expert.pilot import ExpertConfig, ExpertPilot
 from causalnav.geometry import world_to_heading
@@ -42,9 +43,9 @@ if TYPE_CHECKING:
 
 __all__ = ["NoiseConfig", "ShadowedFlight", "StepLabel", "expert_label"]
 
-#: ``flown_by`` codes and their names (the same as :mod:`causalnav.data.schema`'s).
-EXPERT, LEARNER, NOISE = 0, 1, 2
-WHO = ("expert", "learner", "noise")
+#: ``flown_by`` codes and their names: the episode schema's (one list, :mod:`causalnav.data.schema`).
+EXPERT, LEARNER, NOISE = FLOWN_BY_EXPERT, FLOWN_BY_LEARNER, FLOWN_BY_NOISE
+WHO = tuple(FLOWN_BY_NAMES[code] for code in sorted(FLOWN_BY_NAMES))  # WHO[code] is its name
 #: Seed streams of an episode's own generators (beside the env's and the task's).
 MIX_STREAM, NOISE_STREAM = 71, 72
 #: Wanted velocities slower than this (m/s) carry no direction: unlabelled.

@@ -4,6 +4,9 @@
 - :class:`FlightEnv`: the env interface that tasks, pilots and the recorder use (a
   ``typing.Protocol``: any backend that has these members can host them), with :class:`Camera`
   and the ``info`` entries :data:`INFO_KEYS`;
+- :class:`Task`: what the env needs from a scenario (``reset``, ``step``); it lives here, beside
+  the env it is called by, so that ``sim`` imports nothing from ``tasks`` to type it (the
+  registry of tasks, :func:`causalnav.tasks.protocol.make_task`, re-exports it);
 - :class:`Frame`: one camera frame, RGB + metric depth (+ segmentation on request);
 - :func:`check_action`: the action contract, ``(vx, vy, vz m/s world, yaw rad)``;
 - :func:`check_image_size`: a square image side the cameras render;
@@ -14,14 +17,11 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from causalnav.errors import ConfigError
-
-if TYPE_CHECKING:
-    from causalnav.tasks.protocol import Task
 
 #: The control (and recording) rate of every causalnav env, Hz: one ``env.step`` is 50 ms.
 CONTROL_RATE_HZ = 20
@@ -51,6 +51,25 @@ def check_marker_size(edge: object, what: str, hint: str = "") -> float:
 #: :mod:`causalnav.tasks`) and ``target`` (3,) while a target marker is shown.
 INFO_KEYS = ("position", "quaternion", "velocity", "yaw", "collision", "step", "time", "world_seed",
              "episode_seed")
+
+
+@runtime_checkable
+class Task(Protocol):
+    """What the env needs from a task. ``name`` is saved with every episode.
+
+    The env calls ``task.reset(env, rng)`` after the world and the drone are placed, and
+    ``task.step(env) -> (reward, terminated, info_update)`` after each control step; ``env`` is
+    the unwrapped env (a :class:`FlightEnv`). The scenarios and their registry are in
+    :mod:`causalnav.tasks` (``from causalnav.tasks.protocol import Task`` is this class).
+    """
+
+    name: str
+
+    def reset(self, env: FlightEnv, rng: np.random.Generator) -> None:
+        """Place markers for a new episode (``env`` is the unwrapped env)."""
+
+    def step(self, env: FlightEnv) -> tuple[float, bool, dict[str, Any]]:
+        """After one control step: (reward, terminated, extra info entries)."""
 
 
 @runtime_checkable

@@ -23,13 +23,13 @@ import numpy as np
 from causalnav.errors import ConfigError
 from causalnav.geometry import quaternion_yaw, yaw_quaternion
 from causalnav.sim.camera import CameraRenderer, validate_image_size
-from causalnav.sim.contract import Frame, check_action
+from causalnav.sim.contract import Frame, Task, check_action
 from causalnav.sim.controller import VelocityController
 from causalnav.sim.drone import DroneConfig
 from causalnav.sim.lidar import Lidar, LidarConfig
 from causalnav.sim.markers import MarkerConfig, Markers
 from causalnav.sim.scene import Scene, SceneCache
-from causalnav.tasks.protocol import Task, make_task
+from causalnav.tasks.protocol import make_task
 
 #: Sub-streams of the episode seed: `default_rng([episode_seed, stream])`.
 WORLD_STREAM, START_STREAM, TASK_STREAM = 0, 1, 2

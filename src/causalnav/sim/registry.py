@@ -20,7 +20,7 @@ import gymnasium as gym
 from causalnav.sim.contract import CONTROL_RATE_HZ
 
 if TYPE_CHECKING:
-    from causalnav.tasks.protocol import Task
+    from causalnav.sim.contract import Task
 
 __all__ = ["CONTROL_RATE_HZ", "ENV_IDS", "ENV_WORLDS", "MAX_EPISODE_STEPS", "SINGLE_INSTANCE_ENVS",
            "cached_env", "check_workers_for", "close_cached_env", "env_id_for", "make_env", "renders_on_demand"]

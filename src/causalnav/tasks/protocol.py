@@ -18,28 +18,15 @@ the camera's view while planning), ``phase`` (index of the current marker), ``su
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any, Protocol, TypeVar, runtime_checkable
-
-import numpy as np
+from typing import Any, TypeVar
 
 from causalnav.errors import ConfigError, unknown_name
 
-if TYPE_CHECKING:
-    from causalnav.sim.contract import FlightEnv
+# The protocol itself lives beside the env contract, where ``sim`` types its ``task`` without
+# importing upward; this module is its registry and keeps the name importable from here.
+from causalnav.sim.contract import Task
 
-
-@runtime_checkable
-class Task(Protocol):
-    """What the env needs from a task. ``name`` is saved with every episode."""
-
-    name: str
-
-    def reset(self, env: FlightEnv, rng: np.random.Generator) -> None:
-        """Place markers for a new episode (``env`` is the unwrapped env)."""
-
-    def step(self, env: FlightEnv) -> tuple[float, bool, dict[str, Any]]:
-        """After one control step: (reward, terminated, extra info entries)."""
-
+__all__ = ["TASKS", "Task", "make_task", "register_task", "task_names"]
 
 TASKS: dict[str, Callable[..., Task]] = {}
 T = TypeVar("T", bound=Callable[..., Task])

@@ -39,8 +39,8 @@ from causalnav.sim.airsim.settings import read_settings
 from causalnav.sim.airsim.start import find_free_start, survey
 from causalnav.sim.airsim.vehicle import AirSimVehicle
 from causalnav.sim.airsim.weather import describe, sim_weather_params
-from causalnav.sim.contract import CONTROL_RATE_HZ, Frame, check_action, check_image_size
-from causalnav.tasks.protocol import Task, make_task
+from causalnav.sim.contract import CONTROL_RATE_HZ, Frame, Task, check_action, check_image_size
+from causalnav.tasks.protocol import make_task
 
 #: Sub-streams of the episode seed, the MuJoCo env's (`default_rng([episode_seed, stream])`).
 START_STREAM, TASK_STREAM = 1, 2
