@@ -60,6 +60,10 @@ class EvalConfig:
         max_attempts: attempts per trial whose placement may fail before the cell is refused.
         target_size: edge of the tasks' red cube (static tasks, chase, hiking), m (None: the task's 0.5; give the size
             the run's data was collected with, ``collect --target-size``).
+        target_distance: ``(low, high)`` m from the start of the static tasks' cube (None: each
+            task's own, static 8-24 m; the range test: 25-40, or the ``static-far`` cells), within
+            what the world allows (:func:`causalnav.tasks.far.check_target_distance`); saved in
+            each cell's ``settings.json`` (``task_options``).
         intervention: None, ``move-target`` or ``distractor`` (see
             :mod:`causalnav.evaluation.interventions`), at ``intervention_s`` seconds.
         progress: show a progress bar.
@@ -82,6 +86,7 @@ class EvalConfig:
     ray_address: str | None = None
     progress: bool = True
     target_size: float | None = None
+    target_distance: tuple[float, float] | None = None
     env_id: str = field(init=False)
 
     def __post_init__(self) -> None:
@@ -119,15 +124,35 @@ class EvalConfig:
             from causalnav.sim.contract import check_marker_size
 
             check_marker_size(self.target_size, f"target size {self.target_size!r}", " (the paper's voxel: 1.0)")
+        if self.target_distance is not None:
+            from causalnav.evaluation.interventions import STATIC_TASKS
+            from causalnav.tasks.far import check_target_distance
+
+            object.__setattr__(self, "target_distance", check_target_distance(self.target_distance))
+            other = sorted({c.name for c in resolve_cells(self.cells) if c.task not in STATIC_TASKS})
+            if other:
+                raise ConfigError(f"target distance {self.target_distance} moves a static target; cell(s) "
+                                  f"{', '.join(other)} have none (use cells of {', '.join(STATIC_TASKS)})")
 
     def task_options(self, task: str) -> dict[str, Any]:
-        """The task options of ``task``'s cells (the target size of the static-target tasks)."""
+        """The task options of ``task``'s cells (the target size and distance of the
+        static-target tasks; only those set, so that settings stay as before the options)."""
+        from causalnav.evaluation.interventions import STATIC_TASKS
         from causalnav.sim.contract import TARGET_SIZE_M
+
         from causalnav.tasks.protocol import task_option_names
 
-        if self.target_size is None or self.target_size == TARGET_SIZE_M or "target_size" not in task_option_names(task):
-            return {}  # the default cube: settings as before the option existed
-        return {"target_size": float(self.target_size)}
+        options: dict[str, Any] = {}
+        if (self.target_size is not None and self.target_size != TARGET_SIZE_M
+                and "target_size" in task_option_names(task)):  # the static tasks, chase, hiking
+            options["target_size"] = float(self.target_size)
+        if task not in STATIC_TASKS:
+            return options
+        if self.target_distance is not None:
+            from causalnav.tasks.far import distance_options
+
+            options.update(distance_options(self.target_distance))
+        return options
 
     @property
     def world_kind(self) -> str:

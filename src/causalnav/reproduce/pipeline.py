@@ -41,7 +41,7 @@ from causalnav.reproduce.preset import PROTOCOL_OF_YAW, Preset
 STAGES = ("collect", "train", "validation", "evaluate", "dagger", "analysis", "report")
 PRESET_FILE, TIMINGS_FILE = "preset.toml", "timings.json"
 #: Cells of these tasks are flown by runs trained on the task after the arrow.
-TRAINED_ON = {"occlusion": "static", "static-detour": "static"}
+TRAINED_ON = {"occlusion": "static", "static-detour": "static", "static-far": "static"}
 
 
 @dataclass(frozen=True)
@@ -90,30 +90,34 @@ class Plan:
 
     def evaluations(self, ray_address: str | None = None) -> list[Any]:
         """One EvalConfig per protocol x world x cell group (the runs of the cell's task + the
-        baselines), and one per intervention on the static cells."""
+        baselines), and one per intervention on the static cells; the ``ood`` cells are flown by
+        the same runs, in the world their name gives (``static-clear@neighborhood``) or their own."""
         from causalnav.evaluation import EvalConfig
         from causalnav.evaluation.cells import resolve_cells
-        from causalnav.evaluation.interventions import STATIC_TASKS
+        from causalnav.evaluation.ood import cells_by_world
 
         e = self.preset.evaluate
-        cells = resolve_cells(e.cells)
+        # (cell, the world it is flown in: "" for the runs' own)
+        cells = [(c, "") for c in resolve_cells(e.cells)]
+        cells += [(c, w) for w, names in (cells_by_world(e.ood, "") if e.ood else {}).items()
+                  for c in resolve_cells(names) if (c, w) not in cells]
         configs = []
         for yaw in self.preset.data.yaw:
             protocol = PROTOCOL_OF_YAW[yaw]
             for world in self.preset.data.worlds:
-                for cell in cells:
+                for cell, where in cells:
                     task = TRAINED_ON.get(cell.task, cell.task)
                     runs = [str(r.path) for r in self.runs if (r.dataset.yaw, r.dataset.world, r.dataset.task)
                             == (yaw, world, task)]
                     pilots = tuple(runs) + tuple(e.baselines)
                     if not pilots:
                         continue
-                    common = {"cells": (cell.name,), "world": world, "protocol": protocol,
+                    common = {"cells": (cell.name,), "world": where or world, "protocol": protocol,
                               "trials": e.trials, "seed": self.preset.seed, "workers": e.workers,
                               "out": self.out / "evals", "ray_address": ray_address, "progress": False,
                               "target_size": self.preset.data.target_size}
                     configs.append(EvalConfig(pilots=pilots, video=e.video, **common))
-                    if cell.task in STATIC_TASKS and cell.weather == "Clear-v0" and cell.task == "static":
+                    if cell.task == "static" and cell.weather == "Clear-v0" and not where:
                         configs += [EvalConfig(pilots=pilots, intervention=i, **common) for i in e.interventions]
         return configs
 

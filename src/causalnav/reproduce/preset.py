@@ -171,9 +171,16 @@ class TrainStage:
 
 @dataclass(frozen=True)
 class EvaluateStage:
-    """Closed-loop cells flown by every trained run (on the cells of its task) and the baselines."""
+    """Closed-loop cells flown by every trained run (on the cells of its task) and the baselines.
+
+    ``ood``: out-of-distribution cells (:mod:`causalnav.evaluation.ood`), flown the same way;
+    a name may give the world it is flown in (``static-clear@neighborhood``), else the run's
+    training world; ``["ood"]`` is the follow-up paper's set (neighborhood, dusk, snow, noise,
+    motion blur, 25-40 m targets). ``causalnav table ood`` and the report compare them with
+    ``static-clear``."""
 
     cells: tuple[str, ...] = ("static-clear",)
+    ood: tuple[str, ...] = ()
     trials: int = 2
     baselines: tuple[str, ...] = ("expert", "straight", "forward")
     interventions: tuple[str, ...] = ()
@@ -183,11 +190,14 @@ class EvaluateStage:
     def __post_init__(self) -> None:
         from causalnav.evaluation.cells import resolve_cells
         from causalnav.evaluation.interventions import INTERVENTIONS
+        from causalnav.evaluation.ood import cells_by_world
         from causalnav.pilots import BASELINES
 
-        for name in ("cells", "baselines", "interventions"):
+        for name in ("cells", "baselines", "interventions", "ood"):
             object.__setattr__(self, name, _strings("evaluate", name, getattr(self, name)))
         resolve_cells(self.cells)
+        if self.ood:
+            cells_by_world(self.ood, "forest")
         for b in self.baselines:
             if b not in BASELINES:
                 raise ConfigError(f"[evaluate] baselines: {b!r} is not one of {', '.join(BASELINES)}")
