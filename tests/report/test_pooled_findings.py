@@ -3,6 +3,8 @@ about every cell), on tables of records shaped as ``episodes.jsonl`` keeps them.
 
 from __future__ import annotations
 
+import pytest
+
 from causalnav.evaluation.table import ClosedLoopTable, Entry
 from causalnav.report.findings import (
     CANNOT_TELL,
@@ -119,3 +121,48 @@ def test_dagger_rounds_join_the_use_claim_from_counts() -> None:
     recovery_findings(use, [("ncp", rows)])
     assert use.verdict == SUPPORTS and "counts, not trials" in use.evidence[0]
     assert use.reason().startswith("pooled +70 points [") and "over 1 cell (unpaired" in use.reason()
+
+
+def test_attention_scores_on_the_same_frames_are_compared_frame_by_frame() -> None:
+    """Two runs scored on the same frames: frames differ far more than the runs do, so the two
+    means' intervals overlap (no verdict), while the per-frame differences tell them apart."""
+    import numpy as np
+
+    from causalnav.analysis.attention import bootstrap_mean
+    from causalnav.report.findings import attention_findings
+
+    rng = np.random.default_rng(3)
+    rows = []
+    for group in ("static, Clear-v0", "static, Fog-v0"):
+        frames = rng.lognormal(0.5, 0.6, size=150)  # how easy each frame is, shared by both runs
+        for family, shift in (("ncp", 0.15), ("cnn", 0.0)):
+            scores = frames + shift + rng.normal(0, 0.05, size=150)
+            mean, low, high, n = bootstrap_mean(scores, seed=0)
+            rows.append({"family": family, "label": f"{family}/seed0", "group": group, "mean": mean,
+                         "low": low, "high": high, "n": n, "scores": list(scores)})
+    unpaired = attention_findings([{k: v for k, v in r.items() if k != "scores"} for r in rows])
+    assert unpaired.verdict == CANNOT_TELL and not unpaired.pooled
+    paired = attention_findings(rows)
+    assert paired.verdict == SUPPORTS and len(paired.pooled) == 1
+    assert paired.reason().startswith("pooled +0.15 [") and "over 2 groups (paired on 300 frames" in paired.reason()
+    assert "apart in 2, in the same direction in 2" in paired.reason()
+    # the CNN ahead on the same frames: contradicts
+    swapped = [dict(r, family="cnn" if r["family"] == "ncp" else "ncp") for r in rows]
+    assert attention_findings(swapped).verdict == CONTRADICTS
+
+
+def test_the_stratified_bootstrap_leaves_out_the_spread_between_groups() -> None:
+    import numpy as np
+
+    from causalnav.evaluation.paired import paired_bootstrap
+
+    rng = np.random.default_rng(0)
+    one = rng.normal(0.5, 1.0, size=400)
+    mean, low, high, p = paired_bootstrap([one])
+    assert mean == pytest.approx(one.mean()) and p < 1e-3
+    half = 1.96 * one.std(ddof=1) / np.sqrt(400)  # the normal interval of a mean
+    assert low == pytest.approx(mean - half, abs=0.02) and high == pytest.approx(mean + half, abs=0.02)
+    groups = [rng.normal(-2.0, 0.1, size=100), rng.normal(2.0, 0.1, size=100)]
+    _, low, high, _ = paired_bootstrap(groups)
+    assert high - low < 0.05  # resampled within groups: only the 0.1 spread inside each counts
+    assert paired_bootstrap([]) == (0.0, -np.inf, np.inf, 1.0)

@@ -23,7 +23,15 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from causalnav.evaluation.paired import CellComparison, Pooled, compare_cell, compare_counts, holm
+from causalnav.evaluation.paired import (
+    CellComparison,
+    PairedMeans,
+    Pooled,
+    PooledMeans,
+    compare_cell,
+    compare_counts,
+    holm,
+)
 from causalnav.pilots import BASELINES
 
 SUPPORTS, CONTRADICTS, CANNOT_TELL, NO_DATA = ("supports", "contradicts",
@@ -64,7 +72,7 @@ class Finding:
     evidence: list[str] = field(default_factory=list)
     votes: list[str] = field(default_factory=list)
     unit: str = "cells"
-    pooled: list[Pooled] = field(default_factory=list)
+    pooled: list[Pooled | PooledMeans] = field(default_factory=list)
     #: the claim is about every cell ("in each weather"): judged cell by cell, Holm-corrected
     every_cell: bool = False
 
@@ -163,28 +171,28 @@ def _verdict(sign: int) -> str:
     return SUPPORTS if sign > 0 else CONTRADICTS if sign < 0 else CANNOT_TELL
 
 
-def pooled_verdict(comparisons: Sequence[Pooled], every_cell: bool = False) -> str:
+def pooled_verdict(comparisons: Sequence[Pooled | PooledMeans], every_cell: bool = False) -> str:
     """One verdict from comparisons of the claim's pilot against others (each pooled over its
     cells).
 
     Pooled (default): supports when every comparison's pooled interval is above 0 (the pilot is
-    above each of the others); contradicts when one is below 0 and its CMH test stays under 5%
-    after Holm's correction over the comparisons; otherwise cannot tell. ``every_cell``: the
+    above each of the others); contradicts when one is below 0 and its pooled test (CMH, or the
+    bootstrap's for mean scores) stays under 5% after Holm's correction over the comparisons; otherwise cannot tell. ``every_cell``: the
     same rule with the cells of every comparison as the units (McNemar's test per cell, or
     Fisher's where unpaired, Holm-corrected over all of them)."""
-    units: list[Pooled | CellComparison] = [c for p in comparisons for c in p.cells] if every_cell \
+    units: list[Any] = [c for p in comparisons for c in p.cells] if every_cell \
         else [p for p in comparisons if p.cells]
     if not units:
         return NO_DATA
     if all(u.sign() > 0 for u in units):
         return SUPPORTS
-    p_values = holm([u.p_value() if isinstance(u, CellComparison) else u.cmh() for u in units])
+    p_values = holm([u.p_value() for u in units])
     if any(u.sign() < 0 and p < 0.05 for u, p in zip(units, p_values, strict=True)):
         return CONTRADICTS
     return CANNOT_TELL
 
 
-def every_cell_text(comparisons: Sequence[Pooled]) -> str:
+def every_cell_text(comparisons: Sequence[Pooled | PooledMeans]) -> str:
     """For a claim about every cell: in how many cells it holds, and how many cells stand
     against it after Holm's correction."""
     cells = [c for p in comparisons for c in p.cells]
@@ -302,9 +310,13 @@ def attention_findings(rows: Sequence[dict[str, Any]], model: str = "ncp") -> Fi
 
     ``rows``: dicts with ``family`` (the model name), ``label`` (the run), ``group`` (the
     dataset and weather the scores share), ``mean``, ``low``, ``high``, ``n``; several seeds of
-    one family are judged one by one."""
+    one family are judged one by one. Rows that also carry ``scores`` (the per-frame scores, in
+    the same frame order for every run of a group: ``attention_scores.npz``) are compared frame
+    by frame, and the verdict is taken on the paired differences pooled over the groups
+    (:func:`pooled_verdict`); without them, by the intervals of the means (:func:`compare`)."""
     finding = Finding("NCPs attend to the target (more saliency on it than the other models)", NO_DATA,
                       unit="dataset x weather groups")
+    paired: dict[tuple[str, str], list[PairedMeans]] = {}
     for group in sorted({r["group"] for r in rows}):
         every = [(r["family"], Estimate(r["label"], float(r["mean"]), float(r["low"]), float(r["high"]), int(r["n"])))
                  for r in rows if r["group"] == group]
@@ -320,10 +332,25 @@ def attention_findings(rows: Sequence[dict[str, Any]], model: str = "ncp") -> Fi
                 finding.evidence.append(f"{group}: {best.text(percent=False)} is {learned} its untrained "
                                         f"twin {twin.text(percent=False)}")
             v = compare(best, others)
+            mine = next(r for r in rows if r["group"] == group and r["label"] == best.label).get("scores")
+            pairs = []
+            for r in rows:
+                theirs = r.get("scores")
+                if (r["group"] == group and r["family"] != model and not r["label"].endswith("/untrained")
+                        and mine is not None and theirs is not None and len(mine) == len(theirs)):
+                    both = [(float(x), float(y)) for x, y in zip(mine, theirs, strict=True)
+                            if math.isfinite(float(x)) and math.isfinite(float(y))]  # frames both scored
+                    pairs.append(PairedMeans(group, best.label, r["label"], tuple(x - y for x, y in both)))
+                    paired.setdefault((best.label, r["label"]), []).append(pairs[-1])
+            if pairs:
+                signs = [c.sign() for c in pairs]
+                v = CONTRADICTS if min(signs) < 0 else SUPPORTS if min(signs) > 0 else CANNOT_TELL
             finding.votes.append(v)
             above = "is" if best.low > 1.0 else "is not"
             finding.evidence.append(f"{group}: {v}: " + "; ".join(e.text(percent=False) for _, e in here)
+                                    + "".join(f"; {c.text()}" for c in pairs)
                                     + f"; {best.label} {above} clearly above a uniform map (1.0)")
+    finding.pooled = [PooledMeans(a, b, tuple(cells)) for (a, b), cells in paired.items()]
     finding.judge()
     return finding
 
