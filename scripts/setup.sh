@@ -4,8 +4,9 @@
 #   - torch 2.13.0 first (on this project's machines that is the CPU wheel on disk; elsewhere set
 #     TORCH_SPEC, e.g. TORCH_SPEC="torch --index-url https://download.pytorch.org/whl/cu124"),
 #   - Chromium (headless; the tests check that the report renders),
-#   - the package itself, editable, with its test tools, Ray (--ray-address) and the Cosys-AirSim
-#     client (the AirSim backend's tests talk to a stand-in simulator through it),
+#   - the package itself, editable, with its test tools, Ray (--ray-address), the Cosys-AirSim
+#     client (the AirSim backend's tests talk to a stand-in simulator through it) and the
+#     documentation tools (mkdocs, its Material theme, mkdocstrings),
 #   - the LTC cell's C++ kernel, compiled once.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -23,7 +24,7 @@ if command -v apt-get >/dev/null; then
 fi
 PY=${PYTHON:-python3}
 $PY -m pip install -q ${TORCH_SPEC:-torch==2.13.0}
-$PY -m pip install -q -e ".[dev,cluster,airsim]"
+$PY -m pip install -q -e ".[dev,cluster,airsim,docs]"
 # Build the LTC cell's C++ kernel now (~3 s, cached in ~/.cache/causalnav) rather than in the
 # first training run; without a compiler the cells fall back to PyTorch and this says so.
 $PY -c 'from causalnav.models.cells.ltc_kernel import kernel_available as k; print("LTC kernel:", "built" if k() else "not available, the PyTorch path is used")'

@@ -4,6 +4,7 @@ checkpoints. A tracked file over :data:`MAX_BYTES` fails here unless :data:`ALLO
 
 from __future__ import annotations
 
+import re
 import subprocess
 from pathlib import Path
 
@@ -50,3 +51,16 @@ def test_binaries_are_ignored_at_the_root() -> None:
     kept = subprocess.run(["git", "check-ignore", "--no-index", "docs/assets/picture.png"], cwd=ROOT,
                           capture_output=True, text=True)
     assert kept.returncode == 1  # the docs' own pictures may be committed
+
+
+def test_the_readme_is_a_front_door_and_its_results_come_from_a_generated_page() -> None:
+    readme = (ROOT / "README.md").read_text()
+    assert len(readme.splitlines()) <= 250  # the rest lives in docs/
+    assert "bash scripts/setup.sh && causalnav reproduce --preset smoke --out results/" in readme
+    assert "python -m pytest" in readme
+    results = readme[readme.index("## Results"):readme.index("## Where to go next")]
+    page = re.search(r"\(docs/(results/[\w-]+\.md)\)", results)
+    assert page, "the README's results name the generated page they are copied from"
+    generated = (ROOT / "docs" / page.group(1)).read_text()
+    rows = [line for line in results.splitlines() if line.startswith("|")]
+    assert rows and all(row in generated for row in rows), "copy the table from the page, not by hand"
