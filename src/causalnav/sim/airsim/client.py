@@ -92,7 +92,7 @@ class Simulator:
         except OSError as err:
             raise SimulatorError(
                 f"no simulator answers at {address} ({err}); start Cosys-AirSim with causalnav's settings "
-                f"(see the README, 'Cosys-AirSim') or give its address (address=... or {ADDRESS_ENV})"
+                f"(see docs/guide/airsim.md) or give its address (address=... or {ADDRESS_ENV})"
             ) from err
         shake = self.airsim.MultirotorClient(host, port, timeout_value=max(1, math.ceil(connect_timeout_s)))
         try:
