@@ -88,8 +88,7 @@ def ood_command(
 
     table = build_ood_table(evals, world=world)
     console = Console()
-    for rich_table in table.rich_tables():
-        console.print(rich_table)
+    print_tables(table.rich_tables())  # to a pipe or a file as Markdown: whole headers
     finding = ood_finding(table)
     console.print(f"{finding.claim}: {finding.verdict} ({finding.reason()})", highlight=False)
     md, csv = table.write(out if out is not None else evals[0])
