@@ -11,7 +11,10 @@ split, beside the best constant (the train split's median):
 - ``target bearing``: the target's azimuth from the heading, degrees (from the recorded state);
 - ``target elevation``: its angle above the horizontal, degrees;
 - ``label lateral`` and ``label vertical``: the angles of the expert's label (dataset format 2)
-  from the heading's forward axis, degrees.
+  from the heading's forward axis, degrees;
+- ``avoid lateral`` and ``avoid vertical``: the same angles of the avoid label
+  (:mod:`causalnav.expert.avoid`), in datasets relabelled with ``causalnav data relabel DATA
+  --label avoid``.
 
 Only frames with the target inside the camera's field of view count. A quantity the head fits
 on the train split but not on the validation split is memorised from the few scenes, not read.
@@ -28,6 +31,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from causalnav.data.relabel import is_relabelled, read_relabelled
 from causalnav.errors import ConfigError, DataError
 from causalnav.geometry import quaternion_yaw, wrap_angle
 
@@ -38,9 +42,10 @@ if TYPE_CHECKING:
 
 __all__ = ["ProbeConfig", "ProbeRow", "probe", "probe_quantities", "write_probe"]
 
-QUANTITIES = ("target bearing", "target elevation", "label lateral", "label vertical")
+QUANTITIES = ("target bearing", "target elevation", "label lateral", "label vertical", "avoid lateral",
+              "avoid vertical")
 #: the quantities whose sign a left-right mirror image flips
-LATERAL = ("target bearing", "label lateral")
+LATERAL = ("target bearing", "label lateral", "avoid lateral")
 
 
 @dataclass(frozen=True)
@@ -93,7 +98,8 @@ class ProbeRow:
 
 def probe_quantities(dataset: Dataset, slot: int) -> tuple[NDArray[np.bool_], dict[str, NDArray[np.float64]]]:
     """Per record of one episode: whether the target is in the camera's view, and each of
-    :data:`QUANTITIES` in radians (NaN where undefined; the label angles only with expert labels)."""
+    :data:`QUANTITIES` in radians (NaN where undefined; the label angles only with expert labels,
+    the avoid angles only where the episode is relabelled)."""
     position, target = dataset.read(slot, "position"), dataset.read(slot, "target")
     yaw = quaternion_yaw(dataset.read(slot, "quaternion"))
     d = target - position
@@ -107,6 +113,10 @@ def probe_quantities(dataset: Dataset, slot: int) -> tuple[NDArray[np.bool_], di
         label = dataset.read(slot, "label").astype(np.float64)
         out["label lateral"] = np.arctan2(label[:, 1], label[:, 0])
         out["label vertical"] = np.arcsin(np.clip(label[:, 2], -1.0, 1.0))
+    if is_relabelled(dataset, slot, "avoid"):
+        avoid = read_relabelled(dataset, slot, "avoid")[0].astype(np.float64)
+        out["avoid lateral"] = np.arctan2(avoid[:, 1], avoid[:, 0])
+        out["avoid vertical"] = np.arcsin(np.clip(avoid[:, 2], -1.0, 1.0))
     return in_view, out
 
 

@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from causalnav.data.relabel import recorded_world_kwargs
 from causalnav.data.schema import MOCAP_POS, QPOS, QVEL
 from causalnav.errors import DataError
 
@@ -29,7 +30,7 @@ if TYPE_CHECKING:
     from causalnav.data.reader import Dataset
     from causalnav.weather import Weather
 
-__all__ = ["RenderedFrames", "Rerenderer", "reproduction_error", "weathered"]
+__all__ = ["RenderedFrames", "Rerenderer", "recorded_world_kwargs", "reproduction_error", "weathered"]
 
 STATE_ARRAYS = (QPOS, QVEL, MOCAP_POS)
 
@@ -121,30 +122,6 @@ class Rerenderer:
             frame = env.render_frame(segmentation=True)
             rgb[k], depth[k], mask[k] = frame.rgb, frame.depth, frame.seg == target
         return RenderedFrames(records=records, rgb=rgb, depth=depth, target_mask=mask)
-
-
-def recorded_world_kwargs(attrs: dict[str, Any], where: str) -> dict[str, Any]:
-    """``{"world_kwargs": ...}`` for ``gym.make(attrs["env_id"], ...)``: the recorded world's
-    size, density, texture size and tile size, so the episode's world is rebuilt as it was
-    recorded (datasets from before tiles have no ``tile_size``: whole-map meshes, the ``-v0``
-    worlds). ``DataError`` naming both when the recorded tiles do not fit the recorded env id's
-    world version (``-v0`` merges over the whole map, ``-v1`` per tile)."""
-    from causalnav.errors import ConfigError
-    from causalnav.sim.registry import WORLD_TILES, check_world_version
-
-    world = attrs.get("world")
-    env_id = str(attrs.get("env_id"))
-    if not isinstance(world, dict) or env_id not in WORLD_TILES:
-        return {}
-    kwargs = {k: v for k, v in world.items() if k not in ("kind", "seed")}
-    tile = kwargs.get("tile_size")
-    try:
-        check_world_version(env_id, tile)
-    except ConfigError as err:
-        raise DataError(f"{where} was recorded with world tile_size={tile!r} and env id {env_id!r}, "
-                        f"which do not fit ({err}): the dataset's attributes were changed by hand, "
-                        "or it was written by another causalnav") from err
-    return {"world_kwargs": kwargs}
 
 
 def weathered(frames: RenderedFrames, weather: Weather, episode_seed: int) -> NDArray[np.uint8]:

@@ -1,4 +1,5 @@
-"""`causalnav data info|export|target-pixels`: look at a dataset folder."""
+"""`causalnav data info|export|target-pixels|probe|relabel`: look at a dataset folder, or
+compute labels into it from its stored states."""
 
 from __future__ import annotations
 
@@ -107,6 +108,31 @@ def probe_command(
     typer.echo(markdown(rows, str(path), config))
     if out is not None:
         typer.echo("wrote " + ", ".join(str(p) for p in write_probe(rows, out, str(path), config)))
+
+
+@data_app.command("relabel")
+def relabel_command(
+    path: Annotated[Path, typer.Argument(help="Dataset folder (collected in a MuJoCo world: forest, neighborhood).")],
+    label: Annotated[str, typer.Option(help="Label to compute: avoid (the target direction where the frame's depth shows its corridor free, else the free direction in view closest to it).")] = "avoid",
+    lookahead: Annotated[float, typer.Option(help="Corridor length D, m (shorter when the target is nearer).")] = 6.0,
+    margin: Annotated[float, typer.Option(help="Corridor radius beyond the drone's half span (0.15 m), m.")] = 0.25,
+    progress: Annotated[bool, typer.Option(help="Print each episode as it is done.")] = True,
+) -> None:
+    """Compute a label for every episode from its stored simulator states (re-rendering each
+    record's depth) into DATASET/relabel/LABEL/, beside the episodes; rerun to resume. Train on
+    it with `causalnav train --label avoid`."""
+    from causalnav.data.relabel import relabel
+    from causalnav.expert.avoid import AvoidConfig
+
+    config = AvoidConfig(lookahead_m=lookahead, margin_m=margin)
+
+    def report(done: int, total: int) -> None:
+        typer.echo(f"  {done}/{total} episodes")
+
+    summary = relabel(path, label, config, progress=report if progress else None)
+    share = ", ".join(f"{k} {v} ({v / max(summary.records, 1):.1%})" for k, v in summary.counts.items())
+    typer.echo(f"{label} labels in {summary.folder}: {summary.written} episodes written, "
+               f"{summary.kept} already done; {summary.records} records: {share}")
 
 
 def register(app: typer.Typer) -> None:

@@ -63,7 +63,7 @@ def register(app: typer.Typer) -> None:
         in_memory: Annotated[bool, typer.Option(help="Load the images into RAM once.")] = False,
         progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
         set_: Annotated[list[str] | None, typer.Option("--set", help="Model setting KEY=VALUE, repeatable.")] = None,
-        label: Annotated[str, typer.Option(help="Training labels: displacement (the paper's: the flown motion), expert (the expert's label of each state; datasets collected since format 2) or target (the straight direction to the target from each recorded state).")] = "displacement",
+        label: Annotated[str, typer.Option(help="Training labels: displacement (the paper's: the flown motion), expert (the expert's label of each state; datasets collected since format 2) target (the straight direction to the target from each recorded state) or avoid (around what the frame shows; first `causalnav data relabel DATA --label avoid`).")] = "displacement",
         extra_data: Annotated[list[Path] | None, typer.Option("--extra-data", help="Another dataset whose every episode trains too (e.g. a DAgger round); repeatable. Validation and test stay on --data.")] = None,
         init_from: Annotated[Path | None, typer.Option(help="Warm start: begin from this run's best weights (same model and image size).")] = None,
         augment: Annotated[list[str] | None, typer.Option(help="Training augmentation, repeatable: flip (half the windows mirrored left-right, their labels' lateral part negated).")] = None,

@@ -10,7 +10,10 @@ records carry the previous label); with ``label="expert"`` it is the expert's re
 record ``s+j`` (the ``label`` array of dataset format 2: what the expert wanted to fly from that
 state, NaN where it could not label it, which the loss leaves out); with ``label="target"`` it
 is the unit direction from record ``s+j``'s position to the target, in its heading frame (the
-straight line; privileged state, at training time only; NaN where there is no target). Windows start every
+straight line; privileged state, at training time only; NaN where there is no target); with
+``label="avoid"`` it is record ``s+j``'s avoid label (:mod:`causalnav.expert.avoid`: the target
+direction where its corridor is free in the frame's depth, else the free direction in view
+closest to it), computed into the dataset by :func:`causalnav.data.relabel.relabel`. Windows start every
 ``stride`` records (default 1: dense windows; the paper took one window per run). The split
 (``train``, ``val``, and ``test`` in datasets that hold one out; ``all``: every episode) is by
 episode and seeded: by default the one stored in the manifest. :class:`ConcatWindows` joins the
@@ -31,6 +34,7 @@ from torch.utils.data import Dataset as TorchDataset
 from causalnav.data.labels import direction_labels, target_labels
 from causalnav.data.manifest import SPLITS, assign_splits
 from causalnav.data.reader import Dataset, Verify, open_dataset
+from causalnav.data.relabel import read_relabelled
 from causalnav.data.schema import IMAGE, LABEL, POSITION, QUATERNION, TARGET
 from causalnav.errors import ConfigError, DataError
 
@@ -38,8 +42,9 @@ log = logging.getLogger(__name__)
 
 DEFAULT_WINDOW = 64
 #: What a window's labels are: the direction of the flown displacement (the paper's), the
-#: expert's recorded label of each state, or the straight direction to the target from each state.
-LABEL_KINDS = ("displacement", "expert", "target")
+#: expert's recorded label of each state, the straight direction to the target from each state, or
+#: the direction around what is in view (computed by ``causalnav data relabel DATA --label avoid``).
+LABEL_KINDS = ("displacement", "expert", "target", "avoid")
 #: The pseudo-split of every episode of a dataset (extra training data).
 ALL_EPISODES = "all"
 
@@ -168,6 +173,9 @@ class WindowDataset(TorchDataset[tuple[torch.Tensor, torch.Tensor]]):
             return target_labels(self.dataset.read(slot, POSITION), self.dataset.read(slot, TARGET),
                                  self.dataset.read(slot, QUATERNION), task=self.dataset.attrs(slot).get("task"),
                                  where=f"episode {self.dataset.entry(slot).name} of {self.dataset.root}")
+        if self.label == "avoid":  # DataError with the relabel command when not computed yet
+            labels = read_relabelled(self.dataset, slot, "avoid")[0]
+            return labels if np.isfinite(labels).all(axis=1).any() else None
         if not self.dataset.has_expert_labels(slot):
             raise DataError(
                 f"episode {self.dataset.entry(slot).name} of {self.dataset.root} holds no expert "

@@ -34,6 +34,7 @@ from numpy.typing import NDArray
 
 from causalnav.data.schema import FLOWN_BY_EXPERT, FLOWN_BY_LEARNER, FLOWN_BY_NAMES, FLOWN_BY_NOISE
 from causalnav.errors import ConfigError
+from causalnav.expert.avoid import AvoidConfig, avoid_label
 from causalnav.expert.pilot import ExpertConfig, ExpertPilot
 from causalnav.geometry import world_to_heading
 from causalnav.tasks.rollout import Pilot, PilotAbort
@@ -84,11 +85,15 @@ class NoiseConfig:
 @dataclass(frozen=True)
 class StepLabel:
     """One step's label: ``label (3,)`` float32 unit heading-frame direction (NaN when not
-    labelled), ``labelled``, and ``flown_by`` (0 expert, 1 learner, 2 noise)."""
+    labelled), ``labelled``, and ``flown_by`` (0 expert, 1 learner, 2 noise); with
+    ``ShadowedFlight(avoid=...)`` also the state's avoid label ``avoid (3,)`` float32 and its
+    kind code ``avoid_kind`` (:mod:`causalnav.expert.avoid`; None without)."""
 
     label: NDArray[np.float32]
     labelled: bool
     flown_by: int
+    avoid: NDArray[np.float32] | None = None
+    avoid_kind: int | None = None
 
 
 def expert_label(wanted: NDArray[np.float64] | None, yaw: float) -> NDArray[np.float32]:
@@ -124,11 +129,14 @@ class ShadowedFlight:
         hold_s: length of a control period, s.
         noise: noise on the expert's executed command (None: none).
         seed: the episode seed; the mixing and the noise draw from their own streams of it.
+        avoid: also label every state with the avoid label of these settings, from the
+            camera's depth of the state (``obs["depth"]``; rendered when the env's camera is
+            off) and the task's target (None: no avoid label).
     """
 
     def __init__(self, expert: ExpertConfig | dict[str, Any] | None = None, learner: Pilot | None = None,
                  *, beta: float = 1.0, hold_s: float = 1.0, noise: NoiseConfig | None = None,
-                 seed: int = 0) -> None:
+                 seed: int = 0, avoid: AvoidConfig | None = None) -> None:
         if not (isinstance(beta, int | float) and 0.0 <= beta <= 1.0):
             raise ConfigError(f"beta={beta!r}; use a share of control in [0, 1]")
         if not (isinstance(hold_s, int | float) and math.isfinite(hold_s) and hold_s > 0):
@@ -138,6 +146,7 @@ class ShadowedFlight:
         self.beta, self.hold_s = float(beta), float(hold_s)
         self.noise = noise if noise is not None and noise.active else None
         self.seed = int(seed)
+        self.avoid = avoid
         self.name = "expert" if learner is None else f"{learner.name}+expert"
         self.last: StepLabel | None = None
         self.counts = dict.fromkeys((*WHO, "unlabelled"), 0)
@@ -156,6 +165,7 @@ class ShadowedFlight:
 
     def reset(self, env: FlightEnv, obs: dict[str, np.ndarray], info: dict[str, Any]) -> None:
         self.expert.reset(env, obs, info)
+        self._env = env
         if self.learner is not None:
             self.learner.reset(env, obs, info)
         self.rate = float(env.control_rate_hz)
@@ -184,6 +194,24 @@ class ShadowedFlight:
             self._noise_rng, step, self._period(self.noise.hold_s), self._noise,
             lambda rng: np.array([*rng.normal(0.0, sigma, size=2), 0.0])))
 
+    def _avoid(self, obs: dict[str, np.ndarray], info: dict[str, Any]) -> tuple[NDArray[np.float32], int]:
+        """The avoid label of the current state, from its frame's depth and the task's target."""
+        env = self._env
+        task = env.task
+        face = getattr(task, "face", None)
+        target = np.full(3, np.nan) if face is None else np.asarray(face, np.float64)
+        depth = obs.get("depth")
+
+        def frame_depth() -> NDArray[np.float32]:  # the camera-off env observes zeros: render it
+            return np.asarray(depth) if depth is not None and np.any(depth) else env.render_frame().depth
+
+        cam_pos, cam_rot = env.camera_pose()
+        size = getattr(getattr(task, "config", None), "target_size", None)
+        out = avoid_label(frame_depth, env.camera.intrinsics(), cam_pos, cam_rot,
+                          np.asarray(info["position"], np.float64), float(info["yaw"]), target,
+                          self.avoid, target_size=size)
+        return out.label, out.kind
+
     def act(self, obs: dict[str, np.ndarray], info: dict[str, Any]) -> np.ndarray:
         step = int(info["step"])
         expert_action, abort = self.expert.command(step)
@@ -209,7 +237,8 @@ class ShadowedFlight:
             action = action.copy()
             action[:3] += self.noise_at(step)
             who = NOISE
-        self.last = StepLabel(label, labelled, who)
+        avoid, kind = self._avoid(obs, info) if self.avoid is not None else (None, None)
+        self.last = StepLabel(label, labelled, who, avoid, kind)
         self.counts[WHO[who]] += 1
         self.counts["unlabelled"] += int(not labelled)
         return action

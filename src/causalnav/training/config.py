@@ -88,8 +88,9 @@ class TrainConfig:
         log_every_n_steps: logging period of the step-level training loss, in steps.
         label: the training labels: ``"displacement"`` (the paper's: the direction of the flown
             motion), ``"expert"`` (the expert's recorded label of each state; dataset format
-            2) or ``"target"`` (the straight direction to the target from each recorded state).
-            See :mod:`causalnav.data.windows`.
+            2), ``"target"`` (the straight direction to the target from each recorded state)
+            or ``"avoid"`` (around what the frame shows: :mod:`causalnav.expert.avoid`, computed
+            into the dataset by ``causalnav data relabel``). See :mod:`causalnav.data.windows`.
         extra_data: more dataset folders whose every episode trains beside ``data``'s training
             split (DAgger's rounds); validation and test stay on ``data``'s held-out episodes.
         init_from: a run folder (or checkpoint) whose best weights start the training (warm
