@@ -13,6 +13,7 @@ from causalnav.evaluation.paired import (
     CellComparison,
     PairedCounts,
     Pooled,
+    cluster_bootstrap,
     compare_cell,
     holm,
     pair_records,
@@ -89,6 +90,20 @@ def test_pooling_ten_cells_narrows_the_interval_more_than_twofold() -> None:
     assert low > 0  # ... 30 of 300 starts, all for the NCP, can
     assert (high - low) <= (single[1] - single[0]) / 2
     assert cell.interval()[1] - cell.interval()[0] < single[1] - single[0]  # pairing narrows it too
+
+
+def test_pairs_of_one_start_in_several_cells_are_resampled_together() -> None:
+    """One flight of forward standing for five weathers: the five cells' pairs share their
+    starts, so pooling them is worth one cell, not five; five cells of other starts narrow it."""
+    ncp, fwd = [1] * 20 + [0] * 10, [1] * 6 + [0] * 24
+    same = [compare_cell(f"static-{w}", "ncp", records(ncp), "forward", records(fwd)) for w in range(5)]
+    one = Pooled("ncp", "forward", same[:1]).interval()
+    shared = Pooled("ncp", "forward", tuple(same)).interval()
+    assert shared[1] - shared[0] >= 0.8 * (one[1] - one[0])  # not the sqrt(5) narrower of five cells
+    other = [compare_cell(f"static-{w}", "ncp", records(ncp, seed=w), "forward", records(fwd, seed=w)) for w in range(5)]
+    apart = Pooled("ncp", "forward", tuple(other)).interval()
+    assert apart[1] - apart[0] < 0.6 * (one[1] - one[0])
+    assert cluster_bootstrap([(0, t, d) for t, d in enumerate([1, -1] * 50)]) == pytest.approx((-0.2, 0.2), abs=0.03)
 
 
 def test_records_pair_by_trial_seed_and_fall_back_when_the_seeds_differ() -> None:

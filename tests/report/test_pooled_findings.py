@@ -48,8 +48,14 @@ def table_of(cells: dict[str, tuple[list[int], list[int]]], forward: list[int] |
 
 
 def ten_cells(odd: tuple[int, int, int, int], usual: tuple[int, int, int, int] = (12, 3, 3, 12)) -> dict[str, tuple[list[int], list[int]]]:
+    """Ten cells, the first with the ``odd`` paired table; each cell's outcomes rotated by 3
+    starts, so that the starts where the pilots differ are other ones in every cell."""
     names = [f"{p}/{c}" for p in ("paper", "free") for c in STATIC]
-    return {name: outcomes(*(odd if k == 0 else usual)) for k, name in enumerate(names)}
+    cells = {}
+    for k, name in enumerate(names):
+        first, second = outcomes(*(odd if k == 0 else usual))
+        cells[name] = (first[3 * k:] + first[:3 * k], second[3 * k:] + second[:3 * k])
+    return cells
 
 
 def by_claim(found: list[Finding]) -> dict[str, Finding]:
@@ -101,7 +107,8 @@ def test_the_networks_use_their_images_pooled_and_unpaired_fallback() -> None:
     forward = [1] * 4 + [0] * 26
     use = by_claim(closed_loop_findings(table_of(cells, forward)))["The use"]
     assert use.verdict == SUPPORTS and len(use.pooled) == 2  # the NCP and the CNN, each pooled
-    assert "NCP - forward pooled +67 points [+61, +72] over 10 cells (paired, 300 starts, CMH p<1e-06)" in use.reason()
+    assert "NCP - forward pooled +67 points [+" in use.reason()
+    assert "over 10 cells (paired, 300 starts, CMH p<1e-06); apart in 10, in the same direction in 10" in use.reason()
     assert "CNN - forward pooled +53 points [" in use.reason()
     assert all("paired on 30 starts" in e for e in use.evidence)
     # forward flown on another trial seed: never paired silently

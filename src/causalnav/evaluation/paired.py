@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 from collections import defaultdict
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from causalnav.errors import DataError
@@ -42,6 +42,9 @@ class PairedCounts:
     only_a: int
     only_b: int
     neither: int
+    #: ``(seed, trial, difference)`` of every pair (difference 1: only the first succeeded, -1:
+    #: only the second, 0: alike), for the bootstrap clustered by start
+    starts: tuple[tuple[int, int, int], ...] = field(default=(), compare=False, repr=False)
 
     @property
     def n(self) -> int:
@@ -54,7 +57,8 @@ class PairedCounts:
 
     def __add__(self, other: PairedCounts) -> PairedCounts:
         return PairedCounts(self.both + other.both, self.only_a + other.only_a,
-                            self.only_b + other.only_b, self.neither + other.neither)
+                            self.only_b + other.only_b, self.neither + other.neither,
+                            self.starts + other.starts)
 
     def interval(self) -> tuple[float, float]:
         """95% interval of :attr:`difference`: Newcombe (1998, Stat. Med. 17:2635), method 10
@@ -121,6 +125,7 @@ def pair_records(a: Sequence[Record], b: Sequence[Record]) -> tuple[PairedCounts
     if not shared:
         return None, "no start flown by both"
     counts = [0, 0, 0, 0]
+    starts = []
     for key in shared:
         flown = {r.get("episode_seed") for r in (*by_a[key], *by_b[key])} - {None}
         if len(flown) > 1:
@@ -129,7 +134,8 @@ def pair_records(a: Sequence[Record], b: Sequence[Record]) -> tuple[PairedCounts
             for rb in by_b[key]:
                 sa, sb = bool(ra["success"]), bool(rb["success"])
                 counts[0 if sa and sb else 1 if sa else 2 if sb else 3] += 1
-    return PairedCounts(counts[0], counts[1], counts[2], counts[3]), ""
+                starts.append((key[0], key[1], int(sa) - int(sb)))
+    return PairedCounts(counts[0], counts[1], counts[2], counts[3], tuple(starts)), ""
 
 
 def p_text(p: float) -> str:
@@ -244,10 +250,17 @@ class Pooled:
                 - sum(c.b_successes for c in self.cells) / sum(c.b_n for c in self.cells))
 
     def interval(self) -> tuple[float, float]:
-        """Newcombe's paired interval of the summed table; unpaired: Newcombe's interval of the
-        summed successes."""
+        """Newcombe's paired interval of the summed table, widened where needed to the 95%
+        bootstrap interval clustered by start (:func:`cluster_bootstrap`: the pairs of one start
+        in several cells, e.g. a pilot that does not look standing with one flight for every
+        weather, are not independent); unpaired: Newcombe's interval of the summed successes."""
         if self.paired:
-            return self._summed().interval()
+            summed = self._summed()
+            low, high = summed.interval()
+            if len(summed.starts) == summed.n and summed.n:
+                b_low, b_high = cluster_bootstrap(summed.starts)
+                low, high = min(low, b_low), max(high, b_high)
+            return low, high
         return unpaired_interval(sum(c.a_successes for c in self.cells), sum(c.a_n for c in self.cells),
                                  sum(c.b_successes for c in self.cells), sum(c.b_n for c in self.cells))
 
@@ -296,6 +309,22 @@ class Pooled:
         return (f"pooled {100 * self.difference:+.0f} points [{100 * low:+.0f}, {100 * high:+.0f}] over "
                 f"{len(self.cells)} {unit} ({how}, {self.n} starts, CMH p{p_text(self.cmh())}); "
                 f"apart in {apart}, in the same direction in {same}")
+
+
+def cluster_bootstrap(starts: Sequence[tuple[int, int, int]], resamples: int = 4000,
+                      seed: int = 0) -> tuple[float, float]:
+    """95% percentile interval of the mean paired difference over ``(seed, trial, difference)``
+    pairs, resampling whole starts (every pair of one start, in every cell, together)."""
+    import numpy as np
+
+    keys: dict[tuple[int, int], int] = {}
+    index = np.array([keys.setdefault((s, t), len(keys)) for s, t, _ in starts])
+    sums = np.bincount(index, weights=[d for _, _, d in starts], minlength=len(keys))
+    counts = np.bincount(index, minlength=len(keys)).astype(float)
+    draw = np.random.default_rng(seed).integers(0, len(keys), size=(resamples, len(keys)))
+    boot = sums[draw].sum(axis=1) / counts[draw].sum(axis=1)
+    low, high = np.percentile(boot, [2.5, 97.5])
+    return float(low), float(high)
 
 
 def holm(p_values: Sequence[float]) -> list[float]:
