@@ -3,7 +3,8 @@
 :func:`results_page` reads a results folder (see :mod:`causalnav.reproduce.pipeline`) and returns
 one Markdown page: which folder, preset and code made it, the closed-loop success per cell flown
 (the headline), the paper's claims with our verdicts, Table 4 in the paper's layout, the
-validation tables and, when the preset ran it, the DAgger ablation. ``causalnav report RESULTS
+out-of-distribution table and the DAgger ablation when the preset flew them, and the validation
+tables. ``causalnav report RESULTS
 --markdown docs/results/NAME.md`` writes it (:func:`write_results_page`); the docs include that
 file, so no success rate on a results page is typed by hand.
 """
@@ -87,6 +88,12 @@ def results_page(results: Path, command: str | None = None) -> str:
     if closed is not None:
         parts += ["## Closed loop in the layout of the paper's Table 4", "",
                   demote(body(closed.paper_markdown()), 1, context="paper layout"), ""]
+
+    from causalnav.report.ood import ood_table
+
+    ood = ood_table(results)
+    if ood is not None:
+        parts += ["## Out of distribution", "", demote(body(ood.markdown()), 1, context="out of distribution"), ""]
 
     validation = sorted((results / "tables").glob("yaw-*/validation.md"))
     if validation:
