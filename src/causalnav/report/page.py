@@ -80,9 +80,9 @@ def results_page(results: Path, command: str | None = None) -> str:
     if found:
         rows = [[f.claim, f"**{f.verdict}**", f.reason()] for f in found]
         parts += ["## The paper's claims", "",
-                  "Two success rates are told apart only when the 95% interval of their difference "
-                  "excludes 0 (Newcombe's, from the Wilson intervals); two attention scores only when "
-                  "their 95% intervals do not overlap.", "",
+                  "Each verdict and its one-line reason are written by the code from the tables "
+                  "(`causalnav.report.findings`); the evidence for each is in the folder's report "
+                  "(`report/report.html`).", "",
                   table(["claim of the paper", "our results", "why"], rows), ""]
 
     if closed is not None:
