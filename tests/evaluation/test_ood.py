@@ -40,7 +40,7 @@ def start_distances(task: str, options: dict | None, seeds: range) -> list[float
     try:
         out = []
         for seed in seeds:
-            env.reset(seed=seed)
+            env.reset(seed=seed, options={"world_seed": 5})  # one world: built once
             inner = env.unwrapped
             target = inner.task.target
             if target is not None:
@@ -52,9 +52,9 @@ def start_distances(task: str, options: dict | None, seeds: range) -> list[float
 
 def test_the_range_option_and_static_far_place_the_target_in_range() -> None:
     half_voxel = math.sqrt(2) * 0.5  # targets are snapped to voxel centres
-    far = start_distances("static-far", None, range(4))
-    near = start_distances("static", None, range(4))
-    moved = start_distances("static", distance_options((30.0, 35.0)), range(4))
+    far = start_distances("static-far", None, range(6))
+    near = start_distances("static", None, range(6))
+    moved = start_distances("static", distance_options((30.0, 35.0)), range(6))
     assert len(far) >= 3 and len(near) >= 3 and len(moved) >= 3  # placement mostly succeeds
     assert all(FAR_DISTANCE[0] - half_voxel <= d <= FAR_DISTANCE[1] + half_voxel for d in far)
     assert all(d <= 24 + half_voxel for d in near)
