@@ -33,6 +33,40 @@ CSV_COLUMNS = ("protocol", "world", "cell", "row", "pilots", "n", "successes", "
                "low", "high", "paper", "paper_n", "partial")
 
 
+#: The finer measures beside success, by task: (record key, column title).
+TASK_MEASURES = {"hiking": ("markers_reached", "markers reached per flight"),
+                 "chase": ("path_fraction", "fraction of the path followed")}
+#: Resamples of the bootstrap intervals (seeded: a table is the same every time it is built).
+BOOTSTRAP_RESAMPLES = 2000
+
+
+@dataclass(frozen=True)
+class Measure:
+    """The mean of a per-flight measure with its 95% bootstrap interval (percentile, seeded)."""
+
+    mean: float
+    low: float
+    high: float
+    n: int
+
+    @classmethod
+    def of(cls, values: list[float]) -> Measure:
+        import numpy as np
+        from scipy.stats import bootstrap
+
+        x = np.asarray(values, dtype=np.float64)
+        if len(x) < 2 or np.all(x == x[0]):
+            return cls(float(x.mean()), float(x.min()), float(x.max()), len(x))
+        ci = bootstrap((x,), np.mean, n_resamples=BOOTSTRAP_RESAMPLES, confidence_level=0.95,
+                       method="percentile", rng=np.random.default_rng(0)).confidence_interval
+        return cls(float(x.mean()), float(ci.low), float(ci.high), len(x))
+
+    def text(self, percent: bool = False) -> str:
+        if percent:
+            return f"{100 * self.mean:.0f}% [{100 * self.low:.0f}, {100 * self.high:.0f}] n={self.n}"
+        return f"{self.mean:.2f} [{self.low:.2f}, {self.high:.2f}] n={self.n}"
+
+
 @dataclass(frozen=True)
 class Entry(SuccessRate):
     """One pilot row in one cell: pooled trials of its pilots (seeds); ``records`` are the
@@ -59,6 +93,32 @@ class Entry(SuccessRate):
             return f"faced the new target in {len(times)}/{len(applied)}, median {median}"
         reached = sum(bool(r.get("distractor_reached")) for r in applied)
         return f"reached the distractor in {reached}/{len(applied)}"
+
+    def measure(self, key: str) -> Measure | None:
+        """The mean of the task measure ``key`` over the trials that recorded it (``markers_reached``,
+        ``path_fraction``) with its bootstrap 95% interval; None when no record has it (records
+        written before it existed)."""
+        values = [float(r[key]) for r in self.records if r.get(key) is not None]
+        return Measure.of(values) if values else None
+
+    def occlusion_counts(self) -> dict[str, tuple[int, int]]:
+        """``kind -> (successes, flights)`` of an occlusion cell's trials: ``"started hidden"`` (the
+        target behind an obstacle at the start), ``"hidden on the way"`` (removed from view in
+        flight: the hide window began), ``"never hidden"`` (the flight ended first) and
+        ``"unknown"`` (records written before the flags existed)."""
+        out: dict[str, tuple[int, int]] = {}
+        for r in self.records:
+            if r.get("steps", 0) == 0:
+                continue  # never placed
+            if "occlusion" not in r:
+                kind = "unknown"
+            elif r["occlusion"] == "start-hidden":
+                kind = "started hidden"
+            else:
+                kind = "hidden on the way" if r.get("target_hidden") else "never hidden"
+            won, n = out.get(kind, (0, 0))
+            out[kind] = (won + bool(r["success"]), n + 1)
+        return out
 
     def text(self) -> str:
         star = ("*" if self.partial else "") + ("†" if self.shared == "weather" else "")
@@ -112,6 +172,66 @@ class ClosedLoopTable:
             body.append(line)
         return header, body
 
+    def measure_grid(self) -> tuple[list[str], list[list[str]]]:
+        """Hiking's markers reached per flight and chase's fraction of the path followed, per
+        protocol x world x cell x pilot: the mean with its bootstrap 95% interval beside success
+        (cells where every pilot scores 0% can still be compared); empty rows without them."""
+        header = ["Protocol", "World", "Cell", "Pilot", "Success", "Measure", "Mean [95% bootstrap]"]
+        body = []
+        for protocol, world in self.groups():
+            for cell in self.cells(protocol, world):
+                task = cell.split("-")[0]
+                if task not in TASK_MEASURES or "+" in cell:
+                    continue
+                key, title = TASK_MEASURES[task]
+                for row in self.rows(protocol, world):
+                    entry = self.entries.get((protocol, world, cell, row))
+                    m = entry.measure(key) if entry is not None else None
+                    if entry is not None and m is not None:
+                        body.append([protocol, world, cell, TITLES.get(row, row), entry.text(), title,
+                                     m.text(percent=key == "path_fraction")])
+        return header, body
+
+    def occlusion_grid(self) -> tuple[list[str], list[list[str]]]:
+        """What each occlusion cell tested: per pilot, the flights that started with the target
+        hidden, that lost it on the way and that never had it hidden, with the success on each."""
+        kinds = ("started hidden", "hidden on the way", "never hidden", "unknown")
+        header = ["Protocol", "World", "Cell", "Pilot", "Success", *(f"{k}: success / flights" for k in kinds[:3])]
+        body = []
+        for protocol, world in self.groups():
+            for cell in self.cells(protocol, world):
+                if not cell.startswith("occlusion") or "+" in cell:
+                    continue
+                for row in self.rows(protocol, world):
+                    entry = self.entries.get((protocol, world, cell, row))
+                    if entry is None:
+                        continue
+                    counts = entry.occlusion_counts()
+                    if not counts or set(counts) == {"unknown"}:
+                        continue
+                    body.append([protocol, world, cell, TITLES.get(row, row), entry.text(),
+                                 *(_share(*counts[k]) if k in counts else "0" for k in kinds[:3])])
+        return header, body
+
+    def measures_markdown(self) -> str:
+        """The finer measures and the occlusion breakdown as Markdown sections ("" without them)."""
+        parts: list[str] = []
+        header, body = self.measure_grid()
+        if body:
+            parts += ["## Finer measures: hiking and chase", "",
+                      "Beside success: hiking's blazes reached per flight (of 3), chase's share of the "
+                      "path followed (the furthest point of the path passed within 2 m of it). The mean "
+                      f"with its 95% percentile bootstrap interval ({BOOTSTRAP_RESAMPLES} resamples, seeded).",
+                      "", *_markdown_table(header, body), ""]
+        header, body = self.occlusion_grid()
+        if body:
+            parts += ["## Occlusion: what was tested", "",
+                      "Flights whose target started hidden behind an obstacle, was removed from view on "
+                      "the way (where nothing in view could hide it) or was never hidden (the flight "
+                      "ended before the hide window), and each pilot's success on them.",
+                      "", *_markdown_table(header, body), ""]
+        return "\n".join(parts)
+
     def paper_markdown(self) -> str:
         """The paper's Table 4 layout: per protocol (and world), its five families and the
         baselines as rows, its ten cells as columns, ours with the interval and the paper's beside."""
@@ -143,6 +263,9 @@ LEGEND]
                     if entry is not None:
                         parts.append(f"| {protocol} | {world} | {cell} | {TITLES.get(row, row)} | "
                                      f"{entry.text()} | {entry.intervention_text()} |")
+        measures = self.measures_markdown()
+        if measures:
+            parts += ["", measures.rstrip("\n")]
         return "\n".join(parts) + "\n"
 
     def csv_rows(self) -> list[dict[str, Any]]:
@@ -169,6 +292,15 @@ LEGEND]
             for row in body:
                 table.add_row(*row)
             tables.append(table)
+        for title, (header, body) in (("finer measures: hiking and chase", self.measure_grid()),
+                                      ("occlusion: what was tested", self.occlusion_grid())):
+            if body:
+                table = Table(title=title)
+                for col in header:
+                    table.add_column(col)
+                for row in body:
+                    table.add_row(*row)
+                tables.append(table)
         return tables
 
     def draw(self, panel_height: float = 2.6, width: float = 12.0) -> Any:
@@ -248,6 +380,11 @@ LEGEND = ("Success in percent with the 95% Wilson interval and n (trials, seeds 
           "Expert: the ceiling; straight: flies at the target's true position (needs no "
           "vision); forward: the heading frame's forward direction (what a network that "
           "ignores its image does).")
+
+
+def _share(successes: int, n: int) -> str:
+    """``"3/10 (30%)"``."""
+    return f"{successes}/{n} ({100 * successes / n:.0f}%)" if n else "0"
 
 
 def _markdown_table(header: list[str], body: list[list[str]]) -> list[str]:
