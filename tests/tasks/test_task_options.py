@@ -47,7 +47,26 @@ def test_unknown_or_out_of_range_options_are_refused():
     with pytest.raises(ConfigError, match=r"target size 9.0 must be in \(0, 5\] m"):
         make_task("static", {"target_size": 9.0})
     with pytest.raises(ConfigError, match="no option"):
-        make_task("chase", {"target_size": 1.0})
+        make_task("chase", {"min_bearing_deg": 15.0})  # chase has no static target to offset
+    with pytest.raises(ConfigError, match=r"target size 9.0 must be in \(0, 5\] m"):
+        make_task("hiking", {"target_size": 9.0})
+
+
+def test_chase_and_hiking_fly_the_cube_size_they_are_given():
+    """The table4 recipe's 1 m cube on every task: chase's moving cube and hiking's blazes."""
+    import mujoco
+
+    for task, index in (("chase", 0), ("hiking", 1)):
+        env = make_env(ENV, task=make_task(task, {"target_size": 1.0}), image_size=32)
+        try:
+            env.reset(seed=3)
+            u = env.unwrapped
+            name = "target" if index == 0 else f"blaze_{index}_geom"
+            geom = mujoco.mj_name2id(u.model, mujoco.mjtObj.mjOBJ_GEOM, name)
+            assert u.task.failure is None
+            np.testing.assert_allclose(u.model.geom_size[geom], 0.5)
+        finally:
+            env.close()
 
 
 def test_evaluation_flies_the_cube_size_it_is_given_on_the_static_target_tasks(tmp_path):
@@ -55,7 +74,8 @@ def test_evaluation_flies_the_cube_size_it_is_given_on_the_static_target_tasks(t
     from causalnav.evaluation.config import EvalConfig as Config
 
     assert Config(pilots=("forward",), target_size=1.0).task_options("static-detour") == {"target_size": 1.0}
-    assert Config(pilots=("forward",), target_size=1.0).task_options("chase") == {}
+    assert Config(pilots=("forward",), target_size=1.0).task_options("chase") == {"target_size": 1.0}
+    assert Config(pilots=("forward",), target_size=1.0).task_options("hiking") == {"target_size": 1.0}
     assert Config(pilots=("forward",), target_size=0.5).task_options("static") == {}
     with pytest.raises(ConfigError, match="target size"):
         Config(pilots=("forward",), target_size=0.0)
