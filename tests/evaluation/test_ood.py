@@ -238,3 +238,26 @@ def test_the_verdict_compares_the_drops_of_the_families() -> None:
     lone.entries[("free", ref, "lstm")] = entry(10)
     lone.entries[("free", dusk, "lstm")] = entry(3)
     assert ood_finding(lone).votes == []
+
+
+@pytest.mark.slow
+def test_the_report_has_the_ood_section_and_verdict(ood_evals: Path, tmp_path: Path) -> None:
+    import shutil
+
+    from causalnav.report import sections
+    from causalnav.report.document import Report
+    from causalnav.report.ood import OOD_CLAIM, ood_findings, ood_section
+
+    results = tmp_path / "results"
+    shutil.copytree(ood_evals, results / "evals")
+    report = Report(results / "report")
+    ood_section(report, results)
+    text = report.markdown()
+    assert "## Out of distribution (the follow-up paper's experiment)" in text
+    assert "| Pilot | in distribution | neighborhood | dusk |" in text and "25-40 m" in text
+    found = ood_findings(results)
+    assert [f.claim for f in found] == [OOD_CLAIM] and f"**{OOD_CLAIM}: {found[0].verdict}**" in text
+    assert OOD_CLAIM in [f.claim for f in sections.findings(results, None)]
+    empty = tmp_path / "empty"
+    (empty / "evals").mkdir(parents=True)
+    assert ood_findings(empty) == []  # nothing flown: no claim, no section
