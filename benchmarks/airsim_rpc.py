@@ -3,6 +3,7 @@
     python benchmarks/airsim_rpc.py            # table
     python benchmarks/airsim_rpc.py --json     # table, then one JSON line with the figures
     python benchmarks/airsim_rpc.py --quick    # fewer steps
+    python benchmarks/airsim_rpc.py --steps 3 --sizes 32 --json   # tiny (the tests)
 
 Both envs fly the same world, start and commands in the same run; the stand-in (a MuJoCo world
 behind a loopback msgpack-rpc server, in this process) renders and sweeps what the MuJoCo env
@@ -63,12 +64,16 @@ def measure(size: int, steps: int) -> dict[str, float]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="end with one JSON line of the figures")
-    parser.add_argument("--quick", action="store_true", help="fewer steps")
+    parser.add_argument("--quick", action="store_true", help="fewer steps (40)")
+    parser.add_argument("--steps", type=int, default=None, help="steps per env and size (default 200)")
+    parser.add_argument("--sizes", type=int, nargs="+", default=[32, 128], help="image sizes, px")
     args = parser.parse_args()
-    steps = 40 if args.quick else 200
+    steps = args.steps if args.steps is not None else 40 if args.quick else 200
+    if steps < 1:
+        parser.error(f"--steps {steps}: give at least 1")
     figures: dict[str, Any] = {}
     print(f"{'image':>6} {'MuJoCo env steps/s':>19} {'AirSim-v0 steps/s':>18} {'ratio':>6} {'ping ms':>8}")
-    for size in (32, 128):
+    for size in args.sizes:
         r = measure(size, steps)
         print(f"{size:>4}px {r['mujoco_steps_per_s']:>19.1f} {r['airsim_steps_per_s']:>18.1f} "
               f"{r['airsim_vs_mujoco']:>6.2f} {r['ping_ms']:>8.2f}")

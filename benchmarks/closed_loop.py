@@ -3,6 +3,7 @@
     python benchmarks/closed_loop.py            # table
     python benchmarks/closed_loop.py --json     # table, then one JSON line with the figures
     python benchmarks/closed_loop.py --quick    # fewer steps and episodes
+    python benchmarks/closed_loop.py --steps 5 --repeats 1 --trials 2 --size 32 --json   # tiny (the tests)
 
 Figures:
 - ``closed_loop_steps_per_s``: one process, 64 px (``--size``), fog, an ``ncp`` policy (the
@@ -130,8 +131,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", action="store_true", help="end with one JSON line of figures")
     parser.add_argument("--quick", action="store_true", help="fewer steps and episodes")
     parser.add_argument("--size", type=int, default=SIZE, help="image size, px")
+    parser.add_argument("--steps", type=int, default=None, help="steps per timed loop (300; --quick 100)")
+    parser.add_argument("--repeats", type=int, default=None, help="interleaved repeats (5; --quick 2)")
+    parser.add_argument("--trials", type=int, default=None, help="evaluate trials per run (6; --quick 2)")
     args = parser.parse_args(argv)
     steps, repeats, trials = (100, 2, 2) if args.quick else (300, 5, 6)
+    steps, repeats, trials = (d if v is None else v for v, d in ((args.steps, steps), (args.repeats, repeats),
+                                                               (args.trials, trials)))
+    if min(steps, repeats, trials) < 1:
+        parser.error(f"--steps {steps} --repeats {repeats} --trials {trials}: give at least 1 each")
     figures: dict[str, Any] = {"image_size": args.size, "weather": WEATHER, "policy": "ncp", "env_id": ENV_ID}
     figures.update(steps_per_s(steps, repeats, args.size))
     figures["closed_loop_vs_env_step"] = figures["closed_loop_steps_per_s"] / figures["env_steps_per_s"]

@@ -4,6 +4,7 @@ collection, the same episodes, in the same run.
     python benchmarks/dagger.py            # table
     python benchmarks/dagger.py --json     # table, then one JSON line with the figures
     python benchmarks/dagger.py --quick    # fewer episodes
+    python benchmarks/dagger.py --episodes 1 --image-size 32 --json   # tiny (the tests)
 
 Figures (one process, 64 px, the default forest, the static task, ``ncp`` at the paper's sizes
 with untrained weights: the speed does not depend on them):
@@ -96,11 +97,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--episodes", type=int, default=8)
     parser.add_argument("--beta", type=float, default=0.5, help="the expert's share of control (round 1)")
-    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--quick", action="store_true", help="3 episodes")
+    parser.add_argument("--image-size", type=int, default=SIZE, help=f"px (default {SIZE})")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
-    figures = measure(3 if args.quick else args.episodes, args.beta)
-    print(f"CPU: {cpu_name()}, one process, {SIZE} px, beta {args.beta}")
+    figures = measure(3 if args.quick else args.episodes, args.beta, args.image_size)
+    print(f"CPU: {cpu_name()}, one process, {args.image_size} px, beta {args.beta}")
     for key, value in figures.items():
         print(f"  {key:32s} {value:10.2f}")
     print(f"dagger_vs_collect = {figures['dagger_vs_collect']:.2f} (target >= 0.7)")

@@ -5,6 +5,7 @@ memory of one env.
 
     python benchmarks/sim_throughput.py [--seed 0] [--seconds 2] [--weather Fog-v0] [--json]
     python benchmarks/sim_throughput.py --tiles 10,20,35,70   # culled render time against tile size
+    python benchmarks/sim_throughput.py --seconds 0.05 --rounds 1 --states 3 --json   # tiny (the tests)
 
 Every figure is measured in this run; the ratios compare measurements taken alternately (rounds of
 each, median of the rounds), so a busy machine slows both sides alike. With ``--json`` the output
@@ -140,10 +141,20 @@ def culling_rates(world: str, size: int, seconds: float, rounds: int, seed: int,
 def flight_states(env: gym.Env, n: int, seed: int) -> Iterator[None]:
     """Pose `env` (a static-task env) `n` times as a flight sees the forest: a start of episode
     seed ``seed + i`` (each its own world), moved a random part of the way to its target and facing
-    it. Such views look across the map, where random states often face its edge."""
+    it. Such views look across the map, where random states often face its edge. A seed whose
+    reset places no target (the task's placement failed: no ``"target"`` in ``info``) is skipped
+    for the next one; after ``10 * n + 10`` seeds without ``n`` placed starts this raises."""
     rng = np.random.default_rng(seed)
-    for i in range(n):
-        _, info = env.reset(seed=seed + i)
+    placed = tried = 0
+    while placed < n:
+        if tried >= 10 * n + 10:
+            raise RuntimeError(f"flight_states: only {placed} of {tried} static-task resets from seed "
+                               f"{seed} placed a target; try another --seed or fewer --states")
+        _, info = env.reset(seed=seed + tried)
+        tried += 1
+        if "target" not in info:  # a placement failure: no target to face
+            continue
+        placed += 1
         start, target = np.asarray(info["position"], float), np.asarray(info["target"], float)
         position = start + rng.uniform(0.0, 0.8) * (target - start)
         position[2] = start[2]
@@ -355,7 +366,7 @@ def main() -> None:
     r256 = alternate({"rgbd": lambda: cam256.render(data), "rgbds": lambda: cam256.render(data, segmentation=True)},
                      args.seconds, args.rounds)
     cam256.close()
-    rates = physics_rates(model, data, base._scene.drone, 0.5)  # type: ignore[attr-defined]
+    rates = physics_rates(model, data, base._scene.drone, min(0.5, args.seconds))  # type: ignore[attr-defined]
     physics = fig["base"]
     env.close()
 
