@@ -201,7 +201,7 @@ def every_cell_text(comparisons: Sequence[Pooled | PooledMeans]) -> str:
     against = sum(c.sign() < 0 for c in cells)
     survive = sum(c.sign() < 0 and p < 0.05 for c, p in zip(cells, adjusted, strict=True))
     return (f"claimed in every cell: apart in its favour in {above} of {len(cells)}, against it in "
-            f"{against} ({survive} after Holm's correction over the {len(cells)} cells)")
+            f"{against} ({survive} after Holm's correction over the {len(cells)} cell{'s' * (len(cells) != 1)})")
 
 
 def _records_comparison(where: str, a: str, a_entry: Any, b: str, b_entry: Any) -> CellComparison:
