@@ -91,7 +91,7 @@ def register(app: typer.Typer) -> None:
             from causalnav.evaluation.paired import comparisons_markdown
 
             text = comparisons_markdown(comparisons)
-            console.print(text, highlight=False, markup=False)
+            console.print(text, highlight=False, markup=False, soft_wrap=True)  # Markdown lines unbroken
             path = Path(out if out is not None else evals) / "closed_loop_paired.md"
             path.write_text(text)
             written = (*written, path)
