@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from causalnav.analysis.probe import (
+    AVOID_QUANTITIES,
     QUANTITIES,
     ProbeConfig,
     markdown,
@@ -26,7 +27,7 @@ def test_the_bearing_is_the_targets_azimuth_from_the_heading(real_dataset: Path)
     ds = open_dataset(real_dataset)
     slot = ds.split("train")[0].slot
     in_view, q = probe_quantities(ds, slot)
-    assert set(q) == set(QUANTITIES) and in_view.mean() > 0.8
+    assert set(q) == set(QUANTITIES) - set(AVOID_QUANTITIES) and in_view.mean() > 0.8  # not relabelled
     # recorded with the target-facing yaw: the target stays near the image centre
     assert np.degrees(np.nanmedian(np.abs(q["target bearing"][in_view]))) < 10
     # the bearing from the geometry: rotate the target's offset into the heading frame by hand
@@ -45,7 +46,7 @@ def test_the_probe_scores_each_quantity_against_the_constant_and_reproduces(real
     ds = open_dataset(real_dataset)
     config = ProbeConfig(epochs=2, max_frames=48, seed=3)
     rows = probe(ds, config)
-    assert [r.quantity for r in rows] == list(QUANTITIES)
+    assert [r.quantity for r in rows] == [q for q in QUANTITIES if q not in AVOID_QUANTITIES]
     for r in rows:
         assert r.train_frames <= 48 and r.val_frames <= 48 and r.val_frames > 0
         assert np.isfinite([r.train_r2, r.val_r2, r.val_corr, r.val_median_error_deg]).all()
@@ -55,7 +56,7 @@ def test_the_probe_scores_each_quantity_against_the_constant_and_reproduces(real
     assert [m.train_frames for m in mirrored] == [2 * r.train_frames for r in rows]
     keypoints = ProbeConfig(epochs=1, max_frames=48, seed=3, readout="keypoints")
     read = probe(ds, keypoints)
-    assert [r.quantity for r in read] == list(QUANTITIES) and read != rows
+    assert [r.quantity for r in read] == [r.quantity for r in rows] and read != rows
     assert np.isfinite([r.val_r2 for r in read]).all()
     assert "`keypoints` head" in markdown(read, "d", keypoints)
     with pytest.raises(ConfigError, match="unknown readout 'pool'"):
@@ -64,3 +65,21 @@ def test_the_probe_scores_each_quantity_against_the_constant_and_reproduces(real
     assert md.read_text().count("\n| ") == 1 + len(rows) and len(json.loads(js.read_text())["rows"]) == len(rows)
     with pytest.raises(ConfigError, match="epochs=0"):
         ProbeConfig(epochs=0)
+
+
+def test_a_relabelled_dataset_gets_the_avoid_rows(real_dataset: Path, tmp_path: Path) -> None:
+    import shutil
+
+    from causalnav.data.relabel import read_relabelled, relabel
+
+    copy = Path(shutil.copytree(real_dataset, tmp_path / "ds"))
+    relabel(copy)
+    ds = open_dataset(copy)
+    slot = ds.split("train")[0].slot
+    _, q = probe_quantities(ds, slot)
+    avoid = read_relabelled(ds, slot)[0].astype(np.float64)
+    np.testing.assert_allclose(q["avoid lateral"], np.arctan2(avoid[:, 1], avoid[:, 0]))
+    np.testing.assert_allclose(q["avoid vertical"], np.arcsin(np.clip(avoid[:, 2], -1, 1)))
+    rows = probe(ds, ProbeConfig(epochs=1, max_frames=48, seed=3))
+    assert [r.quantity for r in rows] == list(QUANTITIES)
+    assert np.isfinite([r.val_r2 for r in rows]).all()

@@ -40,10 +40,11 @@ if TYPE_CHECKING:
 
     from causalnav.data.reader import Dataset
 
-__all__ = ["ProbeConfig", "ProbeRow", "probe", "probe_quantities", "write_probe"]
+__all__ = ["AVOID_QUANTITIES", "ProbeConfig", "ProbeRow", "probe", "probe_quantities", "write_probe"]
 
-QUANTITIES = ("target bearing", "target elevation", "label lateral", "label vertical", "avoid lateral",
-              "avoid vertical")
+#: the angles of the avoid label (rows only for a relabelled dataset)
+AVOID_QUANTITIES = ("avoid lateral", "avoid vertical")
+QUANTITIES = ("target bearing", "target elevation", "label lateral", "label vertical", *AVOID_QUANTITIES)
 #: the quantities whose sign a left-right mirror image flips
 LATERAL = ("target bearing", "label lateral", "avoid lateral")
 
