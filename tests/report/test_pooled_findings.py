@@ -166,7 +166,7 @@ def test_the_stratified_bootstrap_leaves_out_the_spread_between_groups() -> None
     rng = np.random.default_rng(0)
     one = rng.normal(0.5, 1.0, size=400)
     mean, low, high, p = paired_bootstrap([one])
-    assert mean == pytest.approx(one.mean()) and p < 1e-3
+    assert mean == pytest.approx(one.mean()) and p == pytest.approx(2 / 4001)  # no resample reached 0
     half = 1.96 * one.std(ddof=1) / np.sqrt(400)  # the normal interval of a mean
     assert low == pytest.approx(mean - half, abs=0.02) and high == pytest.approx(mean + half, abs=0.02)
     groups = [rng.normal(-2.0, 0.1, size=100), rng.normal(2.0, 0.1, size=100)]

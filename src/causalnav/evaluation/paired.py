@@ -420,7 +420,8 @@ class PairedMeans:
 def paired_bootstrap(groups: Sequence[Sequence[float]], resamples: int = 4000, seed: int = 0) -> tuple[float, float, float, float]:
     """The mean of paired differences over every frame of ``groups`` and its 95% percentile
     interval from a bootstrap stratified by group (frames resampled within their group), with
-    the two-sided bootstrap p-value of "the mean is 0": ``(mean, low, high, p)``."""
+    the two-sided bootstrap p-value of "the mean is 0" (at least ``2 / resamples``):
+    ``(mean, low, high, p)``."""
     import numpy as np
 
     arrays = [np.asarray(g, dtype=float) for g in groups if len(g)]
@@ -434,7 +435,8 @@ def paired_bootstrap(groups: Sequence[Sequence[float]], resamples: int = 4000, s
     boot = sums / total
     mean = float(sum(a.sum() for a in arrays) / total)
     low, high = (float(x) for x in np.percentile(boot, [2.5, 97.5]))
-    p = min(1.0, 2 * min(float(np.mean(boot <= 0)), float(np.mean(boot >= 0))))
+    # (count + 1) / (resamples + 1): no resample across 0 reads as p ~ 2 / resamples, not 0
+    p = min(1.0, 2 * (min(int(np.sum(boot <= 0)), int(np.sum(boot >= 0))) + 1) / (resamples + 1))
     return mean, low, high, p
 
 
