@@ -210,7 +210,7 @@ class ClosedLoopTable:
                     if not counts or set(counts) == {"unknown"}:
                         continue
                     body.append([protocol, world, cell, TITLES.get(row, row), entry.text(),
-                                 *(_share(*counts[k]) if k in counts else "0" for k in kinds[:3])])
+                                 *(_share(*counts[k]) if k in counts else "-" for k in kinds[:3])])
         return header, body
 
     def measures_markdown(self) -> str:
@@ -384,7 +384,7 @@ LEGEND = ("Success in percent with the 95% Wilson interval and n (trials, seeds 
 
 def _share(successes: int, n: int) -> str:
     """``"3/10 (30%)"``."""
-    return f"{successes}/{n} ({100 * successes / n:.0f}%)" if n else "0"
+    return f"{successes}/{n} ({100 * successes / n:.0f}%)" if n else "-"
 
 
 def _markdown_table(header: list[str], body: list[list[str]]) -> list[str]:
