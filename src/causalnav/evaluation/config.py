@@ -135,11 +135,11 @@ class EvalConfig:
                                   f"{', '.join(other)} have none (use cells of {', '.join(STATIC_TASKS)})")
 
     def task_options(self, task: str) -> dict[str, Any]:
-        """The task options of ``task``'s cells (the target size and distance of the
-        static-target tasks; only those set, so that settings stay as before the options)."""
+        """The task options of ``task``'s cells (the target size of every task that has the
+        option, chase and hiking too; the distance of the static-target tasks; only those set,
+        so that settings stay as before the options)."""
         from causalnav.evaluation.interventions import STATIC_TASKS
         from causalnav.sim.contract import TARGET_SIZE_M
-
         from causalnav.tasks.protocol import task_option_names
 
         options: dict[str, Any] = {}
