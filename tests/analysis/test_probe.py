@@ -83,3 +83,8 @@ def test_a_relabelled_dataset_gets_the_avoid_rows(real_dataset: Path, tmp_path: 
     rows = probe(ds, ProbeConfig(epochs=1, max_frames=48, seed=3))
     assert [r.quantity for r in rows] == list(QUANTITIES)
     assert np.isfinite([r.val_r2 for r in rows]).all()
+    only = probe(ds, ProbeConfig(epochs=1, max_frames=48, seed=3, quantities=("avoid lateral", "target bearing")))
+    assert [r.quantity for r in only] == ["avoid lateral", "target bearing"]
+    assert only[0] == rows[QUANTITIES.index("avoid lateral")]  # the same head as in the full probe
+    with pytest.raises(ConfigError, match="probe quantities \\['avoid'\\]; choose one or more of"):
+        ProbeConfig(quantities=("avoid",))

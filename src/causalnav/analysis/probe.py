@@ -64,8 +64,15 @@ class ProbeConfig:
     flip: bool = False
     #: the image encoder probed, one of :data:`causalnav.models.conv_head.READOUTS`
     readout: str = "flatten"
+    #: the quantities probed, of :data:`QUANTITIES` (None: every one the dataset has)
+    quantities: tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
+        if self.quantities is not None:
+            unknown = [q for q in self.quantities if q not in QUANTITIES]
+            if unknown or not self.quantities:
+                raise ConfigError(f"probe quantities {list(self.quantities)}; choose one or more of "
+                                  f"{', '.join(QUANTITIES)}")
         if self.epochs < 1 or self.batch_size < 1 or not self.lr > 0:
             raise ConfigError(f"probe epochs={self.epochs}, batch_size={self.batch_size} must be >= 1 "
                               f"and lr={self.lr} > 0")
@@ -153,7 +160,7 @@ def probe(dataset: Dataset, config: ProbeConfig | None = None) -> list[ProbeRow]
     val_images, val_values = _split(dataset, "val", config.max_frames)
     x_train, x_val = frames_to_input(train_images), frames_to_input(val_images)
     rows = []
-    for quantity in QUANTITIES:
+    for quantity in config.quantities or QUANTITIES:
         if quantity not in train_values or quantity not in val_values:
             continue
         ok_train, ok_val = np.isfinite(train_values[quantity]), np.isfinite(val_values[quantity])

@@ -96,14 +96,17 @@ def probe_command(
     seed: Annotated[int, typer.Option(help="Torch seed of the heads and the batch order.")] = 0,
     flip: Annotated[bool, typer.Option(help="Also train on the mirror images (lateral angles negated).")] = False,
     readout: Annotated[str, typer.Option(help="Image encoder probed: flatten (the paper's conv head) or keypoints (full-resolution conv + spatial softmax).")] = "flatten",
+    quantity: Annotated[list[str] | None, typer.Option(help="Probe only this quantity (repeatable): target bearing, target elevation, label lateral, label vertical, avoid lateral, avoid vertical (default: all the dataset has).")] = None,
 ) -> None:
     """Can the conv head read the target from the frames? A fresh head per quantity (the
-    target's bearing and elevation, the expert label's angles) trained on the train split,
-    scored on the validation split beside the best constant."""
+    target's bearing and elevation, the expert label's angles, the avoid label's angles once
+    relabelled) trained on the train split, scored on the validation split beside the best
+    constant."""
     from causalnav.analysis.probe import ProbeConfig, markdown, probe, write_probe
     from causalnav.data.reader import open_dataset
 
-    config = ProbeConfig(epochs=epochs, max_frames=max_frames, seed=seed, flip=flip, readout=readout)
+    config = ProbeConfig(epochs=epochs, max_frames=max_frames, seed=seed, flip=flip, readout=readout,
+                         quantities=tuple(quantity) if quantity else None)
     rows = probe(open_dataset(path), config)
     typer.echo(markdown(rows, str(path), config))
     if out is not None:
