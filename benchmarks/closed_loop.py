@@ -3,7 +3,7 @@
     python benchmarks/closed_loop.py            # table
     python benchmarks/closed_loop.py --json     # table, then one JSON line with the figures
     python benchmarks/closed_loop.py --quick    # fewer steps and episodes
-    python benchmarks/closed_loop.py --steps 5 --repeats 1 --trials 2 --size 32 --json   # tiny (the tests)
+    python benchmarks/closed_loop.py --steps 5 --repeats 1 --trials 2 --eval-rounds 1 --size 32 --json  # tiny
 
 Figures:
 - ``closed_loop_steps_per_s``: one process, 64 px (``--size``), fog, an ``ncp`` policy (the
@@ -16,7 +16,13 @@ Figures:
   world with ``cull=False``; ``closed_loop_vs_unculled_env`` = the policy flying the culled env
   against it (target >= 2.2);
 - ``episodes_per_min_2w``: a whole ``evaluate`` of the same policy on static fog with 2 worker
-  processes (worlds built, trials flown, records written), and ``episodes_per_min_1w``.
+  processes (worlds built, trials flown, records written), and ``episodes_per_min_1w`` (this
+  process); their ratio ``evaluate_2w_vs_1w_cold`` counts the start of the 2 workers (spawn,
+  imports, first world: seconds) against a warm process;
+- ``evaluate_2w_vs_1w`` (goal >= 1.6): the same evaluation on started workers
+  (``episodes_per_min_{1w,2w}_warm``), 1 and 2 workers alternately over ``--eval-rounds`` rounds
+  on the same new seeds (every world built once on each side), as a pipeline stage runs them
+  (one pool for the stage: :func:`causalnav.parallel.worker_pool`).
 """
 
 from __future__ import annotations
@@ -96,13 +102,32 @@ def steps_per_s(steps: int, repeats: int, size: int = SIZE, model: str = "ncp") 
             "unculled_env_steps_per_s": float(np.median(plain))}
 
 
-def episodes_per_min(run: Path, trials: int, workers: int, out: Path) -> float:
+def episodes_per_min(run: Path, trials: int, workers: int, out: Path, seed: int = 0) -> float:
     from causalnav.evaluation import EvalConfig, evaluate
 
     t0 = time.perf_counter()
     evaluate(EvalConfig(pilots=(str(run),), cells=("static-fog",), trials=trials, workers=workers,
-                        out=out, progress=False, time_limit_s=30.0))
+                        out=out, progress=False, time_limit_s=30.0, seed=seed))
     return 60.0 * trials / (time.perf_counter() - t0)
+
+
+def warm_episodes_per_min(run: Path, trials: int, rounds: int, out: Path) -> dict[str, float]:
+    """Episodes/min of 1 and 2 workers on started workers (2 worker processes held open by
+    ``worker_pool`` and warmed up on other seeds; 1 worker = this process, warmed up too),
+    alternately, round after round, each round both on the same new seeds (so every world is
+    built once on each side). Medians over the rounds."""
+    import statistics
+
+    from causalnav.parallel import worker_pool
+
+    one, two = [], []
+    with worker_pool(2):
+        episodes_per_min(run, 2, 1, out / "warm-1w", seed=10_000)
+        episodes_per_min(run, 2, 2, out / "warm-2w", seed=10_001)
+        for r in range(rounds):
+            one.append(episodes_per_min(run, trials, 1, out / f"1w-{r}", seed=1000 * (r + 1)))
+            two.append(episodes_per_min(run, trials, 2, out / f"2w-{r}", seed=1000 * (r + 1)))
+    return {"episodes_per_min_1w_warm": statistics.median(one), "episodes_per_min_2w_warm": statistics.median(two)}
 
 
 def save_untrained_run(root: Path, size: int = SIZE) -> Path:
@@ -134,11 +159,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=int, default=None, help="steps per timed loop (300; --quick 100)")
     parser.add_argument("--repeats", type=int, default=None, help="interleaved repeats (5; --quick 2)")
     parser.add_argument("--trials", type=int, default=None, help="evaluate trials per run (6; --quick 2)")
+    parser.add_argument("--eval-rounds", type=int, default=2, help="alternating 1w/2w rounds on started workers")
     args = parser.parse_args(argv)
     steps, repeats, trials = (100, 2, 2) if args.quick else (300, 5, 6)
     steps, repeats, trials = (d if v is None else v for v, d in ((args.steps, steps), (args.repeats, repeats),
                                                                (args.trials, trials)))
-    if min(steps, repeats, trials) < 1:
+    if min(steps, repeats, trials, args.eval_rounds) < 1:
         parser.error(f"--steps {steps} --repeats {repeats} --trials {trials}: give at least 1 each")
     figures: dict[str, Any] = {"image_size": args.size, "weather": WEATHER, "policy": "ncp", "env_id": ENV_ID}
     figures.update(steps_per_s(steps, repeats, args.size))
@@ -148,6 +174,9 @@ def main(argv: list[str] | None = None) -> int:
         run = save_untrained_run(Path(tmp) / "runs", args.size)
         figures["episodes_per_min_1w"] = episodes_per_min(run, trials, 1, Path(tmp) / "e1")
         figures["episodes_per_min_2w"] = episodes_per_min(run, trials, 2, Path(tmp) / "e2")
+        figures.update(warm_episodes_per_min(run, trials, args.eval_rounds, Path(tmp) / "warm"))
+    figures["evaluate_2w_vs_1w_cold"] = figures["episodes_per_min_2w"] / figures["episodes_per_min_1w"]
+    figures["evaluate_2w_vs_1w"] = figures["episodes_per_min_2w_warm"] / figures["episodes_per_min_1w_warm"]
     print(f"Closed loop at {args.size}x{args.size}, {WEATHER}, {ENV_ID}, ncp policy, 1 torch thread")
     print(f"  {'env.step alone, unculled env (baseline)':<44}{figures['unculled_env_steps_per_s']:>8.1f} steps/s  1.00x")
     print(f"  {'env.step alone, culled env':<44}{figures['env_steps_per_s']:>8.1f} steps/s"
@@ -157,7 +186,11 @@ def main(argv: list[str] | None = None) -> int:
           f"{figures['closed_loop_vs_env_step']:.2f}x its own env.step")
     print(f"  evaluate static-fog, {trials} trials: {figures['episodes_per_min_1w']:.1f} episodes/min with 1 "
           f"worker, {figures['episodes_per_min_2w']:.1f} with 2 "
-          f"({figures['episodes_per_min_2w'] / figures['episodes_per_min_1w']:.2f}x)")
+          f"({figures['evaluate_2w_vs_1w_cold']:.2f}x; the 2 workers start in the timing, 1 worker is this "
+          "process)")
+    print(f"  the same on started workers, {args.eval_rounds} alternating rounds: "
+          f"{figures['episodes_per_min_1w_warm']:.1f} episodes/min with 1 worker, "
+          f"{figures['episodes_per_min_2w_warm']:.1f} with 2 ({figures['evaluate_2w_vs_1w']:.2f}x, goal >= 1.6)")
     if args.json:
         print(json.dumps({k: float(f"{v:.6g}") if isinstance(v, float) else v for k, v in figures.items()}))
     return 0

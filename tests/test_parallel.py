@@ -26,3 +26,15 @@ def test_within_a_worker_pool_every_call_runs_on_the_same_processes() -> None:
 def test_a_worker_pool_takes_a_valid_worker_count() -> None:
     with pytest.raises(ConfigError, match=r"workers=0"), worker_pool(0):
         pass
+
+
+def test_a_worker_runs_torch_and_mesa_on_one_thread(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Unless the user set them, a worker process caps Mesa's rasteriser and torch's OpenMP/MKL
+    pools at one thread each: the workers already take a core each."""
+    names = ["LP_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"]
+    for name in names:
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.setenv("MKL_NUM_THREADS", "3")  # the user's own setting stays
+    with worker_pool(2):
+        values = list(run_jobs(os.getenv, names, workers=2))
+    assert sorted(values) == ["1", "1", "3"]

@@ -91,11 +91,15 @@ def _submit(pool: ProcessPoolExecutor, fn: Callable[[J], R], jobs: Sequence[J]) 
 
 def _one_render_thread() -> None:
     """Worker start-up: Mesa's software rasteriser draws on one thread unless the user said
-    otherwise (``LP_NUM_THREADS``). The workers already take one core each; the rasteriser's own
-    threads would only compete with the other workers. Frames do not depend on it (tested)."""
+    otherwise (``LP_NUM_THREADS``), and so do torch's OpenMP/MKL pools (``OMP_NUM_THREADS``,
+    ``MKL_NUM_THREADS``: read when the worker first imports torch, after this). The workers
+    already take one core each; more threads per worker would only compete with the other
+    workers. Frames do not depend on it (tested), nor do records (a trial sets one torch thread
+    itself, :func:`causalnav.evaluation.trial.fly_trial`)."""
     import os
 
-    os.environ.setdefault("LP_NUM_THREADS", "1")
+    for var in ("LP_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
 
 
 def _run_ray(fn: Callable[[J], R], jobs: Sequence[J], address: str, workers: int) -> Iterator[R]:

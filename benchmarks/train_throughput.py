@@ -1,0 +1,144 @@
+"""Training throughput of the recipe (keypoint readout, 64 px): the fused keypoint head against
+the same head in PyTorch ops, alone and inside a whole training step.
+
+    python benchmarks/train_throughput.py            # table
+    python benchmarks/train_throughput.py --json     # table, then one JSON line with the figures
+    python benchmarks/train_throughput.py --batch 1 --steps 4 --repeats 1 --models cnn --json  # tiny
+
+Figures (CPU, ``--threads`` torch threads; the baseline and the new path measured alternately,
+round-robin, in the same run, on the same inputs and weights):
+
+- ``head_fused_vs_eager``: forward + backward of :class:`~causalnav.models.conv_head.KeypointHead`
+  alone on ``batch x steps`` frames (the conv, ReLU, softmax and sums; the images need no
+  gradient, as in training) with :mod:`causalnav.models.keypoint_kernel` against
+  ``fused = False`` (goal >= 2.5);
+- ``train_step_fused_vs_eager_<model>``: one training step of the recipe's model (the same batch
+  of ``--batch`` windows x ``--steps`` frames, the cosine loss of training, backward, Adam) with
+  either head (goal >= 1.8); ``train_step_fused_vs_eager`` is the NCP's;
+- ``train_windows_per_s_<model>`` (fused, the default) and ``train_windows_per_s_<model>_eager``;
+- ``validation_step_fused_vs_eager``: the NCP's forward pass without gradients (validation).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Callable
+from typing import Any
+
+import torch
+
+import causalnav  # noqa: F401
+from causalnav.models import build_model
+from causalnav.models.conv_head import KeypointHead
+from causalnav.models.keypoint_kernel import kernel_available
+from causalnav.training.losses import cosine_terms
+from models import timed_many  # benchmarks/models.py
+
+SIZE = 64
+#: The recipe's models (the ``recover`` preset trains ncp, lstm and cnn on the keypoint readout).
+MODELS = ("ncp", "cnn")
+
+
+def head_step(head: KeypointHead, images: torch.Tensor, fused: bool) -> Callable[[], None]:
+    weights = torch.randn(images.shape[0], 16, 2, generator=torch.Generator().manual_seed(1))
+
+    def step() -> None:
+        head.fused = fused
+        head.zero_grad(set_to_none=True)
+        (head(images) * weights).sum().backward()
+
+    return step
+
+
+def training_steps(name: str, batch: int, steps: int) -> tuple[dict[str, Callable[[], None]], Any]:
+    """One recipe training step of ``name`` with the fused and with the eager head: the same
+    model, weights (reset before each step), batch and optimizer settings."""
+    torch.manual_seed(0)
+    policy = build_model(name, SIZE, readout="keypoints").train()
+    start = {k: v.clone() for k, v in policy.state_dict().items()}
+    opt = torch.optim.Adam(policy.parameters(), lr=5e-4, betas=(0.9, 0.999))
+    g = torch.Generator().manual_seed(2)
+    images = torch.rand(batch, steps, 3, SIZE, SIZE, generator=g)
+    labels = torch.nn.functional.normalize(torch.randn(batch, steps, 3, generator=g), dim=-1)
+
+    def make(fused: bool) -> Callable[[], None]:
+        def step() -> None:
+            policy.conv.fused = fused
+            with torch.no_grad():
+                policy.load_state_dict(start)
+            opt.zero_grad(set_to_none=True)
+            directions, _ = policy(images)
+            total, count = cosine_terms(directions, labels)
+            (total / count.clamp_min(1.0)).backward()
+            opt.step()
+
+        return step
+
+    def validate(fused: bool) -> Callable[[], None]:
+        def step() -> None:
+            policy.conv.fused = fused
+            with torch.no_grad():
+                cosine_terms(policy(images)[0], labels)
+
+        return step
+
+    return {"fused": make(True), "eager": make(False), "val_fused": validate(True),
+            "val_eager": validate(False)}, policy
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--json", action="store_true", help="end with one JSON line of figures")
+    parser.add_argument("--threads", type=int, default=2, help="torch.set_num_threads (default 2)")
+    parser.add_argument("--batch", type=int, default=8, help="windows per training batch (recipe: 8)")
+    parser.add_argument("--steps", type=int, default=64, help="frames per window (recipe: 64)")
+    parser.add_argument("--repeats", type=int, default=7, help="round-robin repeats (median)")
+    parser.add_argument("--models", default=",".join(MODELS), help="comma-separated (default ncp,cnn)")
+    args = parser.parse_args(argv)
+    models = [m for m in args.models.split(",") if m]
+    if min(args.batch, args.steps, args.repeats, args.threads) < 1 or not models:
+        parser.error("--batch, --steps, --repeats and --threads must be >= 1, --models non-empty")
+    if not kernel_available():
+        parser.error("the fused keypoint kernel is not available here (see the warning): no C++ compiler?")
+    torch.set_num_threads(args.threads)
+    frames = args.batch * args.steps
+    figures: dict[str, Any] = {"image_size": SIZE, "threads": args.threads, "batch": args.batch,
+                               "steps": args.steps}
+
+    torch.manual_seed(0)
+    head = KeypointHead(SIZE)
+    images = torch.rand(frames, 3, SIZE, SIZE, generator=torch.Generator().manual_seed(0))
+    t = timed_many({"eager": head_step(head, images, False), "fused": head_step(head, images, True)},
+                   args.repeats, warmup=1, budget_s=120.0)
+    figures["head_eager_ms"], figures["head_fused_ms"] = 1e3 * t["eager"], 1e3 * t["fused"]
+    figures["head_fused_vs_eager"] = t["eager"] / t["fused"]
+
+    for name in models:
+        fns, _ = training_steps(name, args.batch, args.steps)
+        t = timed_many(fns, args.repeats, warmup=1, budget_s=240.0)
+        figures[f"train_windows_per_s_{name}"] = args.batch / t["fused"]
+        figures[f"train_windows_per_s_{name}_eager"] = args.batch / t["eager"]
+        figures[f"train_step_fused_vs_eager_{name}"] = t["eager"] / t["fused"]
+        figures[f"validation_step_fused_vs_eager_{name}"] = t["val_eager"] / t["val_fused"]
+    first = "ncp" if "ncp" in models else models[0]
+    figures["train_step_fused_vs_eager"] = figures[f"train_step_fused_vs_eager_{first}"]
+    figures["validation_step_fused_vs_eager"] = figures[f"validation_step_fused_vs_eager_{first}"]
+
+    print(f"Training throughput, keypoint readout, {SIZE} px, {args.batch} windows x {args.steps} frames, "
+          f"{args.threads} torch threads (baseline: the same head in PyTorch ops, measured alternately)")
+    print(f"  {'keypoint head fwd+bwd, ' + str(frames) + ' frames':<44} eager {figures['head_eager_ms']:8.1f} ms"
+          f"  fused {figures['head_fused_ms']:8.1f} ms  {figures['head_fused_vs_eager']:.2f}x (goal >= 2.5)")
+    for name in models:
+        print(f"  {'training step, ' + name:<44} eager {figures[f'train_windows_per_s_{name}_eager']:8.2f} w/s"
+              f"  fused {figures[f'train_windows_per_s_{name}']:8.2f} w/s"
+              f"  {figures[f'train_step_fused_vs_eager_{name}']:.2f}x (goal >= 1.8); validation step "
+              f"{figures[f'validation_step_fused_vs_eager_{name}']:.2f}x")
+    if args.json:
+        print(json.dumps({k: float(f"{v:.6g}") if isinstance(v, float) else v for k, v in figures.items()}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
