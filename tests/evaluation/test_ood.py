@@ -232,7 +232,7 @@ def test_the_verdict_compares_the_drops_of_the_families() -> None:
     close = ood_finding(table((28, 20, 27), (28, 18, 3)))
     assert close.votes == [CANNOT_TELL, SUPPORTS] and close.verdict == CANNOT_TELL
     drop = table((28, 27, 27), (28, 3, 3)).drop("free", dusk, "lstm")
-    assert drop is not None and drop.value == pytest.approx(25 / 30) and drop.text() == f"{2500 / 30:+.0f} [{100 * drop.low:+.0f}, {100 * drop.high:+.0f}]"
+    assert drop is not None and drop.value == pytest.approx(25 / 30) and drop.text() == f"+83 [{round(100 * drop.low):+d}, {round(100 * drop.high):+d}]"
     assert table((28, 27, 27), (28, 3, 3)).drop("free", dusk, "forward") is None  # not flown at dusk
     lone = OodTable(ref)
     lone.entries[("free", ref, "lstm")] = entry(10)

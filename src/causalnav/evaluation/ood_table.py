@@ -97,7 +97,10 @@ class Drop:
     entry: OodEntry
 
     def text(self) -> str:
-        return f"{100 * self.value:+.0f} [{100 * self.low:+.0f}, {100 * self.high:+.0f}]"
+        def points(x: float) -> str:  # whole points, no "-0"
+            return f"{round(100 * x) + 0:+d}"
+
+        return f"{points(self.value)} [{points(self.low)}, {points(self.high)}]"
 
 
 def rate_drop(reference: OodEntry, entry: OodEntry) -> Drop:
