@@ -3,6 +3,7 @@
     python benchmarks/paper_cost.py                  # table: per-item costs, then the projection
     python benchmarks/paper_cost.py --json           # ... then one JSON line with the figures
     python benchmarks/paper_cost.py --preset quick --quick
+    python benchmarks/paper_cost.py --preset smoke --quick --steps 20 --repeats 1 --threads 1 --json  # tiny
 
 Measured in this run, at the preset's image size and at 64 px (the baseline; every cost is also
 printed as a ratio against its 64 px twin):
@@ -111,10 +112,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", action="store_true", help="end with one JSON line of figures")
     parser.add_argument("--quick", action="store_true", help="fewer episodes, steps and repeats")
     parser.add_argument("--threads", type=int, default=2, help="torch threads for training")
+    parser.add_argument("--steps", type=int, default=None, help="closed-loop steps timed (300; --quick 100)")
+    parser.add_argument("--repeats", type=int, default=None, help="timed training steps per model (5; --quick 3)")
     args = parser.parse_args(argv)
     preset = load_preset(args.preset)
     size = preset.data.image_size
     episodes, steps, repeats = (1, 100, 3) if args.quick else (2, 300, 5)
+    steps = steps if args.steps is None else args.steps
+    repeats = repeats if args.repeats is None else args.repeats
+    if min(steps, repeats) < 1:
+        parser.error(f"--steps {steps} --repeats {repeats}: give at least 1 each")
     from closed_loop import steps_per_s  # benchmarks/closed_loop.py
 
     per: dict[str, Any] = {"records_per_episode": {}, "train_s_per_batch": {}}

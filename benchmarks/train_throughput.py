@@ -4,6 +4,7 @@ the same head in PyTorch ops, alone and inside a whole training step.
     python benchmarks/train_throughput.py            # table
     python benchmarks/train_throughput.py --json     # table, then one JSON line with the figures
     python benchmarks/train_throughput.py --batch 1 --steps 4 --repeats 1 --models cnn --json  # tiny
+    python benchmarks/train_throughput.py --models ncp --profile --data DATASET  # + where a step goes
 
 Figures (CPU, ``--threads`` torch threads; the baseline and the new path measured alternately,
 round-robin, in the same run, on the same inputs and weights):
@@ -88,6 +89,78 @@ def training_steps(name: str, batch: int, steps: int) -> tuple[dict[str, Callabl
             "val_eager": validate(False)}, policy
 
 
+def stage_profile(name: str, batch: int, steps: int, repeats: int, data: str | None) -> dict[str, dict[str, float]]:
+    """Median ms of each stage of one recipe training step of ``name`` (fused and eager head,
+    alternately): ``data`` (``batch`` training windows read from the dataset at ``data`` and
+    stacked, as the loader does; only with ``data``), ``head`` (the keypoint head's forward on
+    ``batch x steps`` frames), ``cell`` (the sequence runner's forward), ``loss``, ``backward``
+    (all of it; ``head_backward`` = the head's forward + backward alone minus its forward),
+    ``optimizer`` (Adam + constraints) and ``validation`` (one batch's forward without grad)."""
+    import statistics
+    import time
+
+    torch.manual_seed(0)
+    policy = build_model(name, SIZE, readout="keypoints").train()
+    opt = torch.optim.Adam(policy.parameters(), lr=5e-4, betas=(0.9, 0.999))
+    g = torch.Generator().manual_seed(2)
+    images = torch.rand(batch, steps, 3, SIZE, SIZE, generator=g)
+    labels = torch.nn.functional.normalize(torch.randn(batch, steps, 3, generator=g), dim=-1)
+    windows = None
+    if data is not None:
+        import functools
+
+        from causalnav.data.windows import WindowDataset
+        from causalnav.models.inputs import frames_to_input
+
+        windows = WindowDataset(data, "train", window=steps, stride=16, transform=functools.partial(
+            frames_to_input, memory_format=torch.contiguous_format))
+    times: dict[str, dict[str, list[float]]] = {"fused": {}, "eager": {}}
+    for r in range(repeats + 1):  # the first round warms up
+        for mode in ("eager", "fused"):
+            policy.conv.fused = mode == "fused"
+            out = times[mode]
+
+            def lap(key: str, t0: float, out: dict[str, list[float]] = out, r: int = r) -> float:
+                now = time.perf_counter()
+                if r:
+                    out.setdefault(key, []).append(1e3 * (now - t0))
+                return now
+
+            t = time.perf_counter()
+            if windows is not None:
+                picks = [(r * batch + i) * 7919 % len(windows) for i in range(batch)]
+                items = [windows[i] for i in picks]
+                torch.stack([x for x, _ in items]), torch.stack([y for _, y in items])
+                t = lap("data", t)
+            opt.zero_grad(set_to_none=True)
+            feats = policy.encode(images.reshape(batch * steps, 3, SIZE, SIZE)).reshape(batch, steps, -1)
+            t = lap("head", t)
+            directions, _ = policy.runner(feats, None, None)
+            t = lap("cell", t)
+            total, count = cosine_terms(directions, labels)
+            loss = total / count.clamp_min(1.0)
+            t = lap("loss", t)
+            loss.backward()
+            t = lap("backward", t)
+            opt.step()
+            policy.apply_constraints()
+            t = lap("optimizer", t)
+            with torch.no_grad():
+                cosine_terms(policy(images)[0], labels)
+            t = lap("validation", t)
+            frames = images.reshape(batch * steps, 3, SIZE, SIZE)
+            policy.conv.zero_grad(set_to_none=True)
+            t = time.perf_counter()
+            policy.conv(frames).sum().backward()
+            lap("head_fwd_bwd", t)
+    result = {mode: {k: statistics.median(v) for k, v in stages.items()} for mode, stages in times.items()}
+    for stages in result.values():
+        stages["head_backward"] = stages.pop("head_fwd_bwd") - stages["head"]
+        stages["step"] = sum(stages[k] for k in ("data", "head", "cell", "loss", "backward", "optimizer")
+                             if k in stages)
+    return result
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="end with one JSON line of figures")
@@ -96,6 +169,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=int, default=64, help="frames per window (recipe: 64)")
     parser.add_argument("--repeats", type=int, default=7, help="round-robin repeats (median)")
     parser.add_argument("--models", default=",".join(MODELS), help="comma-separated (default ncp,cnn)")
+    parser.add_argument("--profile", action="store_true",
+                        help="also time each stage of the first model's training step (fused and eager)")
+    parser.add_argument("--data", default=None, help="a dataset folder: --profile also times reading batches")
     args = parser.parse_args(argv)
     models = [m for m in args.models.split(",") if m]
     if min(args.batch, args.steps, args.repeats, args.threads) < 1 or not models:
@@ -135,6 +211,13 @@ def main(argv: list[str] | None = None) -> int:
               f"  fused {figures[f'train_windows_per_s_{name}']:8.2f} w/s"
               f"  {figures[f'train_step_fused_vs_eager_{name}']:.2f}x (goal >= 1.8); validation step "
               f"{figures[f'validation_step_fused_vs_eager_{name}']:.2f}x")
+    if args.profile:
+        stages = stage_profile(models[0], args.batch, args.steps, args.repeats, args.data)
+        print(f"  stages of one {models[0]} training step, median ms (eager head / fused head):")
+        for key in stages["eager"]:
+            e, f = stages["eager"][key], stages["fused"][key]
+            print(f"    {key:<14} {e:9.1f} {f:9.1f}")
+            figures[f"profile_{models[0]}_{key}_ms_eager"], figures[f"profile_{models[0]}_{key}_ms_fused"] = e, f
     if args.json:
         print(json.dumps({k: float(f"{v:.6g}") if isinstance(v, float) else v for k, v in figures.items()}))
     return 0

@@ -85,9 +85,14 @@ def test_sim_throughput_defaults_do_not_crash_on_unplaced_targets() -> None:
     assert "flight views" in out
 
 
+#: A static-task reset in the forest (default env) that places no target (found by a scan of 0..59).
+UNPLACED_SEED = 34
+
+
+@pytest.mark.slow
 def test_flight_states_skips_resets_that_place_no_target() -> None:
-    """Every pose of ``flight_states`` comes from a reset that placed a target, even where some
-    seeds' placement fails (the benchmark's defaults: 60 states from seed 0)."""
+    """Every pose of ``flight_states`` comes from a reset that placed a target, across a seed
+    whose placement fails (one of the benchmark's default 60 states from seed 0)."""
     import importlib.util
 
     import gymnasium as gym
@@ -100,14 +105,12 @@ def test_flight_states_skips_resets_that_place_no_target() -> None:
     spec.loader.exec_module(module)
     env = gym.make(DEFAULT_ENV_IDS["forest"], image_size=32, task="static")
     try:
-        # find a seed whose reset places no target, and fly flight_states over it
-        unplaced = next(s for s in range(200) if "target" not in env.reset(seed=s)[1])
-        start = max(0, unplaced - 1)
-        poses = 0
-        for _ in module.flight_states(env, 3, start):
+        assert "target" not in env.reset(seed=UNPLACED_SEED)[1]  # the premise
+        seeds = []
+        for _ in module.flight_states(env, 2, UNPLACED_SEED - 1):
             assert env.unwrapped.markers.visible[0]
-            poses += 1
-        assert poses == 3
+            seeds.append(env.unwrapped.episode_seed)
+        assert len(seeds) == 2 and UNPLACED_SEED not in seeds
     finally:
         env.close()
 
@@ -163,7 +166,8 @@ def test_expert_success() -> None:
 
 @pytest.mark.slow
 def test_paper_cost() -> None:
-    figures, out = run_script("paper_cost.py", "--preset", "smoke", "--quick", "--threads", "1")
+    figures, out = run_script("paper_cost.py", "--preset", "smoke", "--quick", "--steps", "20", "--repeats", "1",
+                              "--threads", "1")
     assert figures["preset"] == "smoke"
     positive(figures, "expert_s_per_record", "closed_loop_s_per_step", "projected_collect_h", "projected_train_h",
              "projected_evaluate_h", "runs", "trials")
