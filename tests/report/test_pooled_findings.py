@@ -161,7 +161,7 @@ def test_attention_scores_on_the_same_frames_are_compared_frame_by_frame() -> No
 def test_the_stratified_bootstrap_leaves_out_the_spread_between_groups() -> None:
     import numpy as np
 
-    from causalnav.evaluation.paired import paired_bootstrap
+    from causalnav.evaluation.paired_means import paired_bootstrap
 
     rng = np.random.default_rng(0)
     one = rng.normal(0.5, 1.0, size=400)

@@ -23,15 +23,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from causalnav.evaluation.paired import (
-    CellComparison,
-    PairedMeans,
-    Pooled,
-    PooledMeans,
-    compare_cell,
-    compare_counts,
-    holm,
-)
+from causalnav.evaluation.paired import CellComparison, Pooled, compare_cell, compare_counts, holm
+from causalnav.evaluation.paired_means import PairedMeans, PooledMeans
 from causalnav.pilots import BASELINES
 
 SUPPORTS, CONTRADICTS, CANNOT_TELL, NO_DATA = ("supports", "contradicts",
