@@ -22,7 +22,12 @@ Figures:
 - ``evaluate_2w_vs_1w`` (goal >= 1.6): the same evaluation on started workers
   (``episodes_per_min_{1w,2w}_warm``), 1 and 2 workers alternately over ``--eval-rounds`` rounds
   on the same new seeds (every world built once on each side), as a pipeline stage runs them
-  (one pool for the stage: :func:`causalnav.parallel.worker_pool`).
+  (one pool for the stage: :func:`causalnav.parallel.worker_pool`); ``records_identical_1w_2w``:
+  the policy's records of those rounds are the same with 1 and 2 workers;
+- ``cpu_share_2_vs_1``: the CPU work 2 worker processes get over 1 process in the same time, right
+  after (pure-Python spinning): the ceiling of ``evaluate_2w_vs_1w`` on this machine now. Near 1
+  on a machine shared with other sessions (Linux autogroup scheduling gives a session one share
+  however many processes it has); 2 on an idle one.
 """
 
 from __future__ import annotations
@@ -111,6 +116,29 @@ def episodes_per_min(run: Path, trials: int, workers: int, out: Path, seed: int 
     return 60.0 * trials / (time.perf_counter() - t0)
 
 
+def spin(seconds: float) -> int:
+    """Pure-Python work done in ``seconds`` of wall time (a CPU-share probe)."""
+    n, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        for _ in range(10_000):
+            n += 1
+    return n
+
+
+def cpu_share_2_vs_1(seconds: float = 2.0) -> float:
+    """Work of 2 worker processes (started as evaluation starts them) over the work of this one
+    process in the same wall time: 2 on an idle 2-core machine. Under Linux's autogroup
+    scheduling the processes of one session share one CPU share, so on a machine busy with other
+    sessions it is near 1, and no number of workers can make evaluation faster."""
+    from causalnav.parallel import run_jobs, worker_pool
+
+    with worker_pool(2):
+        list(run_jobs(spin, [0.1, 0.1], workers=2))  # started
+        one = spin(seconds)
+        two = sum(run_jobs(spin, [seconds, seconds], workers=2))
+    return two / one
+
+
 def warm_episodes_per_min(run: Path, trials: int, rounds: int, out: Path) -> dict[str, float]:
     """Episodes/min of 1 and 2 workers on started workers (2 worker processes held open by
     ``worker_pool`` and warmed up on other seeds; 1 worker = this process, warmed up too),
@@ -118,16 +146,23 @@ def warm_episodes_per_min(run: Path, trials: int, rounds: int, out: Path) -> dic
     built once on each side). Medians over the rounds."""
     import statistics
 
+    from causalnav.evaluation import read_records
+    from causalnav.evaluation.folders import RECORDS_FILE
     from causalnav.parallel import worker_pool
 
-    one, two = [], []
+    def records(folder: Path) -> list[dict[int, dict[str, Any]]]:
+        return [read_records(f.parent) for f in sorted(folder.rglob(RECORDS_FILE))]
+
+    one, two, same = [], [], True
     with worker_pool(2):
         episodes_per_min(run, 2, 1, out / "warm-1w", seed=10_000)
         episodes_per_min(run, 2, 2, out / "warm-2w", seed=10_001)
         for r in range(rounds):
             one.append(episodes_per_min(run, trials, 1, out / f"1w-{r}", seed=1000 * (r + 1)))
             two.append(episodes_per_min(run, trials, 2, out / f"2w-{r}", seed=1000 * (r + 1)))
-    return {"episodes_per_min_1w_warm": statistics.median(one), "episodes_per_min_2w_warm": statistics.median(two)}
+            same = same and records(out / f"1w-{r}") == records(out / f"2w-{r}") != []
+    return {"episodes_per_min_1w_warm": statistics.median(one), "episodes_per_min_2w_warm": statistics.median(two),
+            "records_identical_1w_2w": same}
 
 
 def save_untrained_run(root: Path, size: int = SIZE) -> Path:
@@ -175,6 +210,7 @@ def main(argv: list[str] | None = None) -> int:
         figures["episodes_per_min_1w"] = episodes_per_min(run, trials, 1, Path(tmp) / "e1")
         figures["episodes_per_min_2w"] = episodes_per_min(run, trials, 2, Path(tmp) / "e2")
         figures.update(warm_episodes_per_min(run, trials, args.eval_rounds, Path(tmp) / "warm"))
+    figures["cpu_share_2_vs_1"] = cpu_share_2_vs_1()
     figures["evaluate_2w_vs_1w_cold"] = figures["episodes_per_min_2w"] / figures["episodes_per_min_1w"]
     figures["evaluate_2w_vs_1w"] = figures["episodes_per_min_2w_warm"] / figures["episodes_per_min_1w_warm"]
     print(f"Closed loop at {args.size}x{args.size}, {WEATHER}, {ENV_ID}, ncp policy, 1 torch thread")
@@ -191,6 +227,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  the same on started workers, {args.eval_rounds} alternating rounds: "
           f"{figures['episodes_per_min_1w_warm']:.1f} episodes/min with 1 worker, "
           f"{figures['episodes_per_min_2w_warm']:.1f} with 2 ({figures['evaluate_2w_vs_1w']:.2f}x, goal >= 1.6)")
+    print(f"  CPU work of 2 worker processes over 1 process right now: {figures['cpu_share_2_vs_1']:.2f}x "
+          "(2 on an idle 2-core machine; near 1 when other sessions keep the cores busy)")
     if args.json:
         print(json.dumps({k: float(f"{v:.6g}") if isinstance(v, float) else v for k, v in figures.items()}))
     return 0
