@@ -10,7 +10,7 @@ is out of distribution in what differs from it (``neighborhood``, ``dusk``, ``25
 Rows are the trained families (runs trained on ``static`` in the reference world, seeds pooled)
 and the baselines (expert, straight, forward). Each family's *drop* is its success in the
 reference minus its success in the condition, in points, with Newcombe's 95% interval of that
-difference (:func:`causalnav.report.findings.rate_difference`, from the two Wilson intervals).
+difference (:func:`causalnav.evaluation.stats.newcombe_difference`, from the two Wilson intervals).
 One table per protocol.
 """
 
@@ -27,7 +27,7 @@ from typing import Any
 from causalnav.errors import DataError
 from causalnav.evaluation.cells import EvalCell, weather_short_names
 from causalnav.evaluation.folders import RECORDS_FILE, SETTINGS_FILE, read_records
-from causalnav.evaluation.stats import SuccessRate
+from causalnav.evaluation.stats import SuccessRate, newcombe_difference
 from causalnav.evaluation.table import PILOT_ORDER, TITLES, _markdown_table
 from causalnav.pilots import BASELINES
 
@@ -105,12 +105,8 @@ class Drop:
 
 def rate_drop(reference: OodEntry, entry: OodEntry) -> Drop:
     """The drop from ``reference`` to ``entry`` with Newcombe's interval (of two independent rates)."""
-    from causalnav.report.findings import Estimate, rate_difference
-
-    ref = Estimate("reference", reference.rate, *reference.interval, reference.n)
-    here = Estimate("condition", entry.rate, *entry.interval, entry.n)
-    low, high = rate_difference(ref, here)
-    return Drop(ref.value - here.value, low, high, reference, entry)
+    low, high = newcombe_difference(reference.rate, reference.interval, entry.rate, entry.interval)
+    return Drop(reference.rate - entry.rate, low, high, reference, entry)
 
 
 @dataclass

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from causalnav.errors import DataError
-from causalnav.evaluation.stats import wilson_interval
+from causalnav.evaluation.stats import newcombe_difference, wilson_interval
 
 Record = Mapping[str, Any]
 
@@ -90,11 +90,8 @@ class PairedCounts:
 def unpaired_interval(a_successes: int, a_n: int, b_successes: int, b_n: int) -> tuple[float, float]:
     """95% interval of the difference of two independent rates: Newcombe (1998, Stat. Med.
     17:873), method 10, from the two Wilson intervals."""
-    pa, pb = a_successes / a_n, b_successes / b_n
-    la, ua = wilson_interval(a_successes, a_n)
-    lb, ub = wilson_interval(b_successes, b_n)
-    return (pa - pb - math.sqrt((pa - la) ** 2 + (ub - pb) ** 2),
-            pa - pb + math.sqrt((ua - pa) ** 2 + (pb - lb) ** 2))
+    return newcombe_difference(a_successes / a_n, wilson_interval(a_successes, a_n),
+                               b_successes / b_n, wilson_interval(b_successes, b_n))
 
 
 def start_key(record: Record) -> tuple[int, int]:

@@ -21,6 +21,16 @@ def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tup
     return low, high
 
 
+def newcombe_difference(a: float, a_interval: tuple[float, float], b: float,
+                        b_interval: tuple[float, float]) -> tuple[float, float]:
+    """95% interval of ``a - b`` for two independent rates, each given with its 95% Wilson
+    interval (Newcombe 1998, Stat. Med. 17:873, method 10; the MOVER construction). Narrower
+    than asking the two intervals not to overlap, which tests at about the 0.5% level."""
+    (la, ua), (lb, ub) = a_interval, b_interval
+    d = a - b
+    return d - math.sqrt((a - la) ** 2 + (ub - b) ** 2), d + math.sqrt((ua - a) ** 2 + (b - lb) ** 2)
+
+
 def intervals_overlap(a: tuple[float, float], b: tuple[float, float]) -> bool:
     """Whether two intervals ``(low, high)`` share a point."""
     return a[0] <= b[1] and b[0] <= a[1]

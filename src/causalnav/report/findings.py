@@ -25,6 +25,7 @@ from typing import Any
 
 from causalnav.evaluation.paired import CellComparison, Pooled, compare_cell, compare_counts, holm
 from causalnav.evaluation.paired_means import PairedMeans, PooledMeans
+from causalnav.evaluation.stats import newcombe_difference
 from causalnav.pilots import BASELINES
 
 SUPPORTS, CONTRADICTS, CANNOT_TELL, NO_DATA = ("supports", "contradicts",
@@ -106,11 +107,8 @@ class Finding:
 
 def rate_difference(a: Estimate, b: Estimate) -> tuple[float, float]:
     """95% interval of ``a.value - b.value`` for two independent success rates whose ``low`` and
-    ``high`` are 95% Wilson intervals (Newcombe 1998, method 10). Narrower than asking the two
-    intervals not to overlap, which tests at about the 0.5% level instead of 5%."""
-    d = a.value - b.value
-    return (d - math.sqrt((a.value - a.low) ** 2 + (b.high - b.value) ** 2),
-            d + math.sqrt((a.high - a.value) ** 2 + (b.value - b.low) ** 2))
+    ``high`` are 95% Wilson intervals (:func:`causalnav.evaluation.stats.newcombe_difference`)."""
+    return newcombe_difference(a.value, (a.low, a.high), b.value, (b.low, b.high))
 
 
 def rate_verdict(a: Estimate, b: Estimate) -> str:

@@ -30,6 +30,9 @@ CONTROL_RATE_HZ = 20
 TARGET_SIZE_M = 0.5
 #: The largest marker edge, m.
 MAX_MARKER_SIZE_M = 5.0
+#: The lidar's default range, m (the paper's 45 m): the farthest a target can be placed and its
+#: line of sight checked, and the farthest the expert's map sees.
+LIDAR_RANGE_M = 45.0
 
 
 def check_marker_size(edge: object, what: str, hint: str = "") -> float:

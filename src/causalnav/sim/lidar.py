@@ -17,6 +17,7 @@ import mujoco
 import numpy as np
 
 from causalnav.errors import ConfigError
+from causalnav.sim.contract import LIDAR_RANGE_M
 from causalnav.sim.raycast import SUPPORTED_TYPES, GridRaycaster
 
 LIDAR_BACKENDS = ("grid", "mujoco")
@@ -42,7 +43,7 @@ class LidarConfig:
     channels: int = 16
     azimuth_steps: int = 360
     vertical_fov_deg: tuple[float, float] = (-30.0, 30.0)
-    max_range: float = 45.0
+    max_range: float = LIDAR_RANGE_M
     offset_z: float = 0.1
     backend: str = "grid"
     threads: int = 0

@@ -25,6 +25,7 @@ import math
 from collections.abc import Sequence
 
 from causalnav.errors import ConfigError
+from causalnav.sim.contract import LIDAR_RANGE_M
 from causalnav.tasks.protocol import register_task
 from causalnav.tasks.static import StaticConfig, StaticTask
 
@@ -34,9 +35,7 @@ FAR_DISTANCE = (25.0, 40.0)
 
 def lidar_range_m() -> float:
     """The default lidar's range, m (45): the farthest a target can be placed and checked."""
-    from causalnav.sim.lidar import LidarConfig
-
-    return float(LidarConfig().max_range)
+    return float(LIDAR_RANGE_M)
 
 
 def check_target_distance(distance: Sequence[float], success_radius: float | None = None,
