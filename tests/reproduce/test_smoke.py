@@ -75,6 +75,24 @@ def test_tables_have_the_expected_rows_and_columns(smoke: Result) -> None:
         pytest.fail("no verdict in the findings")
 
 
+def test_the_attention_claim_is_paired_on_the_frames_the_analysis_scored(smoke: Result) -> None:
+    import numpy as np
+
+    from causalnav.report.findings import attention_findings
+    from causalnav.report.sections import _attention_rows
+
+    rows = _attention_rows(smoke.out)
+    trained = [r for r in rows if not r["label"].endswith("/untrained")]
+    assert trained and all(len(r["scores"]) == int(r["n"]) for r in trained)  # every trained row, every frame
+    assert not any("scores" in r for r in rows if r["label"].endswith("/untrained"))
+    folder = smoke.out / "analysis" / "attention" / "static-forest-yaw-velocity"
+    with np.load(folder / "attention_scores.npz") as npz:
+        first = next(r for r in trained if r["group"].startswith(folder.name) and r["label"] == str(npz["labels"][0]))
+        j = [str(w) for w in npz["weathers"]].index(first["group"].split(", ")[1])
+        assert first["scores"] == npz["scores"][0, j].astype(float).tolist()
+    assert "paired on" in attention_findings(rows).reason()
+
+
 def test_a_rerun_reuses_everything(smoke: Result) -> None:
     out = smoke.out
     watched = [*out.rglob("*.ckpt"), *out.rglob("episodes.jsonl"), *out.glob("data/*/manifest.json"),

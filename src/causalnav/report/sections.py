@@ -210,6 +210,7 @@ def analysis(report: Report, results: Path) -> None:
 def _attention_rows(results: Path) -> list[dict[str, Any]]:
     rows = []
     for path in sorted((results / "analysis").glob("attention/**/attention.csv")):
+        frames = _attention_frame_scores(path.parent / "attention_scores.npz")
         with path.open() as f:
             for r in csv.DictReader(f):
                 if r.get("mean") in (None, "", "nan"):
@@ -222,7 +223,22 @@ def _attention_rows(results: Path) -> list[dict[str, Any]]:
                 rows.append({"family": label.replace(" ", "/").split("/")[0], "label": label,
                              "group": f"{path.parent.name}, {r['weather']}", "mean": r["mean"], "low": r["ci_lo"],
                              "high": r["ci_hi"], "n": r["frames"]})
+                if (label, r["weather"]) in frames:  # per-frame scores: compared frame by frame
+                    rows[-1]["scores"] = frames[(label, r["weather"])]
     return rows
+
+
+def _attention_frame_scores(path: Path) -> dict[tuple[str, str], list[float]]:
+    """``{(run label, weather): scores}`` of ``attention_scores.npz`` (the frames in one order for
+    every run of the folder), or ``{}`` where the file is missing (older analysis folders)."""
+    if not path.is_file():
+        return {}
+    import numpy as np
+
+    with np.load(path, allow_pickle=False) as npz:
+        labels, weathers, scores = [str(x) for x in npz["labels"]], [str(x) for x in npz["weathers"]], npz["scores"]
+    return {(label, weather): scores[i, j].astype(float).tolist()
+            for i, label in enumerate(labels) for j, weather in enumerate(weathers)}
 
 
 def _validation_rows(results: Path) -> list[dict[str, Any]]:
