@@ -26,7 +26,7 @@ def dagger_command(
     beta_decay: Annotated[float, typer.Option(help="beta is multiplied by this each round.")] = 0.5,
     hold: Annotated[float, typer.Option(help="Seconds of each control period (who flies is drawn per period).")] = 1.0,
     epochs: Annotated[int, typer.Option(help="Training epochs per round (warm start from the previous round).")] = 5,
-    label: Annotated[str | None, typer.Option(help="Retrain on expert (the shadow expert's command) or target (the straight line to the target) labels; default: the run's, if one of these, else expert.")] = None,
+    label: Annotated[str | None, typer.Option(help="Retrain on expert (the shadow expert's command), target (the straight line to the target) or avoid (around what each frame shows: each round's flights are relabelled as `causalnav data relabel` does; the expert dataset must be relabelled first) labels; default: the run's, if one of these, else expert.")] = None,
     time_limit: Annotated[float, typer.Option(help="Simulated seconds per flight (rounds and evaluation).")] = 30.0,
     eval_trials: Annotated[int, typer.Option(help="Evaluation trials per round and cell.")] = 20,
     eval_seed: Annotated[int, typer.Option(min=0, help="Evaluation seed (the same starts for every round and baseline).")] = 777,

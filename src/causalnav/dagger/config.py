@@ -30,7 +30,7 @@ DAGGER_STREAM = 0xDA66
 #: The rule's name, stored with the run.
 RULE = "beta-mixing"
 #: The labels a round's flights can be retrained on.
-DAGGER_LABELS = ("expert", "target")
+DAGGER_LABELS = ("expert", "target", "avoid")
 
 
 def dagger_seed(seed: int, round_: int, slot: int, attempt: int) -> int:
@@ -64,8 +64,11 @@ class DaggerConfig:
         epochs: training epochs per round, warm-started from the previous round's weights.
         label: what the rounds retrain on: ``"expert"`` (the shadow expert's command at each
             flown state) or ``"target"`` (the straight line to the target from each flown
-            state, :func:`causalnav.data.labels.target_labels`); None: the run's own label
-            when it is one of these, else ``"expert"``. The learner's own motion
+            state, :func:`causalnav.data.labels.target_labels`) or ``"avoid"`` (the direction
+            around what each flown state's frame shows, :mod:`causalnav.expert.avoid`: every
+            round's flights are relabelled with :func:`causalnav.data.relabel.relabel`, with the
+            settings the expert dataset was relabelled with, which it must have been); None: the
+            run's own label when it is one of these, else ``"expert"``. The learner's own motion
             (``displacement``) is no label for its own states, so it is refused.
         time_limit_s: simulated seconds per flight.
         eval_trials, eval_seed, eval_cells: the evaluation of every round (and the baselines)

@@ -6,6 +6,7 @@
     OUT/baselines/           evaluate: expert, straight, forward on the evaluation cells
     OUT/round-0/eval/        evaluate: the learner it started from (behaviour cloning)
     OUT/round-<k>/data/      round k's flights: a dataset (format 2) with the expert's labels
+                             (and, with --label avoid, data/relabel/avoid/: their avoid labels)
     OUT/round-<k>/runs/      the learner retrained on the expert data + rounds 1..k
     OUT/round-<k>/eval/      evaluate: that learner, on the held-out evaluation seeds
     OUT/dagger.md|csv|png    success per round with 95% Wilson intervals, beside the baselines
@@ -19,7 +20,16 @@ start each round would cost the full training again for every round, on two core
 budget, and the aggregate data set already holds every earlier round's states. It trains on the
 expert dataset's training split plus every round's flights with the expert's labels
 (``--label expert``; ``target``: the straight line to the target from every state, which a run
-trained on it continues with), validated and tested on the expert dataset's held-out episodes.
+trained on it continues with; ``avoid``: the direction around what each state's frame shows, see
+below), validated and tested on the expert dataset's held-out episodes.
+
+With ``--label avoid`` the expert dataset must have been relabelled (``causalnav data relabel
+DATA --label avoid``; :func:`make_plan` names the command otherwise), and each round's flights
+are relabelled the same way once flown (:func:`causalnav.data.relabel.relabel`, with the
+expert dataset's stored settings, into ``round-<k>/data/relabel/avoid/``): every learner state's
+depth is re-rendered from its stored simulator state, so the labels are exactly what ``data
+relabel`` gives, and the relabelling resumes episode by episode like the flights. It is counted
+in the round's ``fly_s``.
 
 Everything resumes: a slot's episode is written atomically and skipped when rerun, training
 resumes from its last checkpoint, evaluation from its records; the slots' contents depend only
@@ -67,6 +77,9 @@ class Plan:
     task_options: dict[str, Any]
     #: what the rounds retrain on (``DaggerConfig.label`` resolved against the run)
     label: str = "expert"
+    #: with label ``avoid``: the AvoidConfig fields the expert dataset was relabelled with (the
+    #: rounds' flights are relabelled with them)
+    avoid: dict[str, Any] | None = None
 
     def identity(self) -> dict[str, Any]:
         # the label and the task options are stored only when they differ from the defaults, so
@@ -110,11 +123,27 @@ def make_plan(config: DaggerConfig) -> Plan:
     train = dict(run.meta["train_config"])
     run_label = str(train.get("label", "displacement"))
     label = config.label or (run_label if run_label in DAGGER_LABELS else "expert")
+    avoid = _avoid_settings(dataset) if label == "avoid" else None
     return Plan(config=config, model=str(run.meta["model"]), train=train,
                 task=task, world=ENV_WORLDS.get(env_id, env_id), env_id=env_id,
                 image_size=int(flight.image_size), data=str(Path(data).resolve()), expert=expert,
                 cells=tuple(cells), task_options=dict(dataset.config.get("task_options") or {}),
-                label=label)
+                label=label, avoid=avoid)
+
+
+def _avoid_settings(dataset: Any) -> dict[str, Any]:
+    """The avoid label's settings the expert ``dataset`` was relabelled with; ``DataError`` with
+    the command that relabels it when an episode of it holds no avoid labels (of its recording)."""
+    from causalnav.data.relabel import CONFIG_FILE, is_relabelled, relabel_command, relabel_dir
+
+    missing = [e.name for e in dataset.entries if not is_relabelled(dataset, e.slot, "avoid")]
+    config = relabel_dir(dataset.root, "avoid") / CONFIG_FILE
+    if missing or not config.is_file():
+        raise DataError(f"--label avoid: {len(missing)} of the {len(dataset.entries)} episodes of the expert "
+                        f"dataset {dataset.root} hold no avoid labels (e.g. {(missing or ['?'])[0]}); compute "
+                        f"them from the stored states with `{relabel_command(dataset.root, 'avoid')}`, "
+                        "then run DAgger again")
+    return dict(json.loads(config.read_text())["config"])
 
 
 def _open_settings(plan: Plan) -> None:
@@ -220,7 +249,8 @@ def fly_round_slot(job: FlightJob) -> RoundSlotResult:
 
 
 def fly_round(plan: Plan, k: int, learner: str) -> Path:
-    """Fly (or finish) round ``k``'s slots with ``learner``; return its dataset folder."""
+    """Fly (or finish) round ``k``'s slots with ``learner``; return its dataset folder (with
+    label ``avoid``: relabelled with it, see the module docstring)."""
     from causalnav.data.progress import CollectProgress
     from causalnav.data.store import DatasetWriter
     from causalnav.sim.contract import CONTROL_RATE_HZ
@@ -250,6 +280,11 @@ def fly_round(plan: Plan, k: int, learner: str) -> Path:
                                   f"attempts ({counts}); try another --seed or raise --max-attempts")
             assert result.image_size is not None
             writer.record(result.entry, result.image_size)
+    if plan.label == "avoid":  # the learner's own states, labelled by what their frames show
+        from causalnav.data.relabel import relabel
+        from causalnav.expert.avoid import AvoidConfig
+
+        relabel(root, "avoid", AvoidConfig.from_dict(plan.avoid or {}))
     return root
 
 

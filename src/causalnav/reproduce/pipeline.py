@@ -4,6 +4,7 @@ Stages (:data:`STAGES`), each reading what the one before wrote under ``OUT``::
 
     OUT/preset.toml                the preset this folder belongs to (a rerun must match it)
     OUT/data/<task>-<world>-yaw-<rule>/        collect     (one dataset per task x world x yaw)
+    OUT/data/.../relabel/avoid/                collect     (with [train] label = "avoid": its labels)
     OUT/runs/yaw-<rule>/<task>-<world>/<model>/seed<k>/  train
     OUT/tables/validation-yaw-<rule>.md|csv    validation table (with the best constant)
     OUT/evals/...                              closed loop, both protocols, baselines
@@ -246,6 +247,9 @@ class _Timings:
 
 # ------------------------------------------------------------------------------------ stages
 def stage_collect(plan: Plan, view: LiveView, ray_address: str | None) -> None:
+    """Collect every dataset (resumes episode by episode); with ``[train] label = "avoid"`` also
+    relabel each one (:func:`causalnav.data.relabel.relabel`, resumable, counted in this stage's
+    seconds), since ``train --label avoid`` reads labels computed into the dataset."""
     from causalnav.data.collect import CollectConfig, collect
     from causalnav.data.manifest import read_manifest
 
@@ -260,6 +264,10 @@ def stage_collect(plan: Plan, view: LiveView, ray_address: str | None) -> None:
                               noise=d.noise, noise_hold=d.noise_hold, start_yaw_offset=d.start_yaw_offset,
                               target_size=d.target_size),
                 on_result=lambda _r: advance(1))
+        if plan.preset.train.label == "avoid":  # the label train reads: computed from the stored states
+            from causalnav.data.relabel import relabel
+
+            relabel(ds.path, "avoid")  # resumes: episodes already relabelled are kept
     view.done("collect")
 
 
