@@ -139,8 +139,9 @@ def _avoid_settings(dataset: Any) -> dict[str, Any]:
     missing = [e.name for e in dataset.entries if not is_relabelled(dataset, e.slot, "avoid")]
     config = relabel_dir(dataset.root, "avoid") / CONFIG_FILE
     if missing or not config.is_file():
+        missing = missing or [e.name for e in dataset.entries]  # no settings: none counts as labelled
         raise DataError(f"--label avoid: {len(missing)} of the {len(dataset.entries)} episodes of the expert "
-                        f"dataset {dataset.root} hold no avoid labels (e.g. {(missing or ['?'])[0]}); compute "
+                        f"dataset {dataset.root} hold no avoid labels (e.g. {missing[0]}); compute "
                         f"them from the stored states with `{relabel_command(dataset.root, 'avoid')}`, "
                         "then run DAgger again")
     return dict(json.loads(config.read_text())["config"])
