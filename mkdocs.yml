@@ -58,6 +58,7 @@ nav:
       - Scale out: guide/scale-out.md
   - Architecture: architecture.md
   - Benchmarks: benchmarks.md
+  - Where the time goes: profile.md
   - Results:
       - results/index.md
       - Smoke preset: results/smoke.md
