@@ -296,16 +296,16 @@ class Pooled:
         same = sum((c.difference * sign) > 0 or (c.difference == 0 and self.difference == 0) for c in self.cells)
         return apart, same
 
-    def text(self, unit: str = "cells") -> str:
+    def text(self, unit: str = "cells", brief: bool = False) -> str:
         """``"pooled +18 points [+9, +27] over 10 cells (paired, CMH p=0.001); apart in 6, in the
-        same direction in 9"``."""
+        same direction in 9"``; ``brief`` leaves out the parenthesis (the report's first screen)."""
         low, high = self.interval()
         apart, same = self.counts()
         unit = unit if len(self.cells) != 1 else unit.removesuffix("s")
         how = "paired" if self.paired else "unpaired"
+        test = "" if brief else f" ({how}, {self.n} starts, CMH p{p_text(self.cmh())})"
         return (f"pooled {100 * self.difference:+.0f} points [{100 * low:+.0f}, {100 * high:+.0f}] over "
-                f"{len(self.cells)} {unit} ({how}, {self.n} starts, CMH p{p_text(self.cmh())}); "
-                f"apart in {apart}, in the same direction in {same}")
+                f"{len(self.cells)} {unit}{test}; apart in {apart}, in the same direction in {same}")
 
 
 def cluster_bootstrap(starts: Sequence[tuple[int, int, int]], resamples: int = 4000,

@@ -99,12 +99,14 @@ class PooledMeans:
         low, high = self.interval()
         return 1 if low > 0 else -1 if high < 0 else 0
 
-    def text(self, unit: str = "groups") -> str:
+    def text(self, unit: str = "groups", brief: bool = False) -> str:
+        """``"pooled +0.40 [+0.10, +0.70] over 4 groups (paired on 120 frames, bootstrap
+        p=0.01); apart in 2, in the same direction in 4"``; ``brief`` leaves out the parenthesis."""
         low, high = self.interval()
         sign = 1 if self.difference >= 0 else -1
         apart = sum(c.sign() != 0 for c in self.cells)
         same = sum(c.difference * sign > 0 for c in self.cells)
         unit = unit if len(self.cells) != 1 else unit.removesuffix("s")
-        return (f"pooled {self.difference:+.2f} [{low:+.2f}, {high:+.2f}] over {len(self.cells)} {unit} "
-                f"(paired on {self.n} frames, bootstrap p{p_text(self.p_value())}); apart in {apart}, "
-                f"in the same direction in {same}")
+        test = "" if brief else f" (paired on {self.n} frames, bootstrap p{p_text(self.p_value())})"
+        return (f"pooled {self.difference:+.2f} [{low:+.2f}, {high:+.2f}] over {len(self.cells)} {unit}"
+                f"{test}; apart in {apart}, in the same direction in {same}")

@@ -78,9 +78,12 @@ def build_report(results: Path, seconds: dict[str, float] | None = None,
     dagger = sections.dagger_folders(results)  # read once: the findings and the section share it
     findings = sections.findings(results, closed, dagger)
     sections.glance(report, findings, closed)
-    report.add("## Findings: the evidence for each verdict\n\nTwo success rates are told apart only "
-               "when the 95% interval of their difference excludes 0 (Newcombe's, from the Wilson "
-               "intervals), two attention scores only when their 95% intervals do not overlap. Open "
+    report.add("## Findings: the evidence for each verdict\n\nPilots flown on the same starts are "
+               "compared start by start (Newcombe's paired interval, McNemar's exact test; Newcombe's "
+               "unpaired interval where the trial seeds differ, marked so). A claim over several "
+               "cells is judged on the difference pooled over them (Cochran-Mantel-Haenszel, one "
+               "stratum per start), a claim about every cell cell by cell with Holm's correction; "
+               "attention scores are compared frame by frame on the frames both runs scored. Open "
                "a claim to see its evidence.\n\n" + "\n\n".join(f.markdown() for f in findings))
     report.add("## Setup\n\n```toml\n" + preset_text.strip() + "\n```")
     report.add("**Versions**\n\n" + table(["package", "version"], [[k, v] for k, v in _versions().items()]))

@@ -21,7 +21,7 @@ th{background:#f3f5f8}tr:nth-child(even) td{background:#fafbfc}
 img{max-width:100%;border:1px solid #e3e6ea;margin:.4em 0}code,pre{background:#f5f6f8;border-radius:3px}
 pre{padding:.8em;overflow-x:auto;font-size:.85em}.verdict{font-weight:bold}
 img.glance{max-height:38vh;width:auto;display:block}.verdicts table{display:table}
-.verdicts td{white-space:normal}details{margin:.6em 0}summary{cursor:pointer}
+.verdicts td{white-space:normal}.verdicts td:nth-child(2){white-space:nowrap}details{margin:.6em 0}summary{cursor:pointer}
 blockquote{border-left:4px solid #c0392b;margin:1em 0;padding:.2em 1em;background:#fdf3f2}
 """
 

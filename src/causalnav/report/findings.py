@@ -76,14 +76,19 @@ class Finding:
         self.verdict = (pooled_verdict(self.pooled, self.every_cell) if any(p.cells for p in self.pooled)
                         else combine(self.votes))
 
-    def reason(self) -> str:
+    def reason(self, brief: bool = False) -> str:
         """One line: the pooled difference and in how many cells it is apart, e.g. "pooled +18
         points [+9, +27] over 10 cells (paired, ...); apart in 6, in the same direction in 9";
         without pooled comparisons, in how many units each verdict holds, e.g. "supported in 2
-        of 10 cells, cannot tell apart in 8"."""
+        of 10 cells, cannot tell apart in 8". ``brief``: without the tests' parentheses (the
+        report's first screen; the evidence's summary keeps them)."""
         pooled = [p for p in self.pooled if p.cells]
         if pooled:
-            parts = [(f"{p.a} - {p.b} " if len(pooled) > 1 else "") + p.text() for p in pooled]
+            if brief and len(pooled) > 1:  # one line: the comparison that decides (the lowest bound)
+                p = min(pooled, key=lambda q: q.interval()[0])
+                parts = [f"{p.a} - {p.b} {p.text(brief=True)} (the closest of {len(pooled)} comparisons)"]
+            else:
+                parts = [(f"{p.a} - {p.b} " if len(pooled) > 1 else "") + p.text(brief=brief) for p in pooled]
             if self.every_cell:
                 parts.append(every_cell_text(pooled))
             return "; ".join(parts)

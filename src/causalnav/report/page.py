@@ -78,7 +78,7 @@ def results_page(results: Path, command: str | None = None) -> str:
         parts += [demote(body(closed.markdown()), 1, context="cells flown"), ""]
 
     if found:
-        rows = [[f.claim, f"**{f.verdict}**", f.reason()] for f in found]
+        rows = [[f.claim, f"**{f.verdict}**", f.reason(brief=True)] for f in found]
         parts += ["## The paper's claims", "",
                   "Each verdict and its one-line reason are written by the code from the tables "
                   "(`causalnav.report.findings`); the evidence for each is in the folder's report "

@@ -113,7 +113,7 @@ def glance(report: Report, found: list[Finding], closed: Any) -> None:
     ``closed``: :func:`closed_loop_table`."""
     from causalnav.report.document import table as markdown_table
 
-    rows = [[f.claim, f"**{f.verdict}**", f.reason()] for f in found]
+    rows = [[f.claim, f"**{f.verdict}**", f.reason(brief=True)] for f in found]
     verdicts = markdown_table(["claim of the paper", "our results", "why"], rows)
     # in a div of its own so its lines wrap to the page's width (the other tables scroll)
     report.add("## At a glance\n\n" + (f'<div class="verdicts" markdown="1">\n\n{verdicts}\n\n</div>'
