@@ -174,6 +174,7 @@ def test_the_table4_preset_is_the_recipe_on_every_task_under_free(tmp_path: Path
     import warnings
 
     from causalnav.evaluation.cells import PAPER_CELLS
+    from causalnav.evaluation.ood import OOD_SETS
 
     p = load_preset("table4")
     assert p.protocols == ("free",) and set(p.data.tasks) == {"static", "chase", "hiking"}
@@ -187,8 +188,17 @@ def test_the_table4_preset_is_the_recipe_on_every_task_under_free(tmp_path: Path
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         configs = plan.evaluations()
-    assert {cell for c in configs for cell in c.cells} == set(PAPER_CELLS) and {c.protocol for c in configs} == {"free"}
+    assert {c.protocol for c in configs} == {"free"}
+    forest = [c for c in configs if c.world == "forest"]
+    assert {cell for c in forest for cell in c.cells} == set(PAPER_CELLS) | set(OOD_SETS["ood"]) - {
+        cell for cell in OOD_SETS["ood"] if "@" in cell}
+    assert {(c.world, cell) for c in configs if c.world != "forest" for cell in c.cells} == {
+        ("neighborhood", "static-clear")}  # the new scenery: the forest's static runs flown there
     for config in configs:
+        if config.world != "forest" or not set(config.cells) <= set(PAPER_CELLS):
+            runs = [r for r in config.pilots if "/runs/" in r]
+            assert len(runs) == 10 and all("/static-forest/" in r for r in runs) and config.trials >= 30
+            continue
         runs = [r for r in config.pilots if "/runs/" in r]
         task = config.cells[0].split("-")[0]
         trained_on = "static" if task == "occlusion" else task
