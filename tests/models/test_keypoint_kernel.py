@@ -98,8 +98,8 @@ def test_a_kernel_that_cannot_be_built_falls_back_with_one_warning(
         monkeypatch: pytest.MonkeyPatch, tmp_path: object) -> None:
     """No compiler (CXX names none, a fresh cache): one RuntimeWarning, then a keypoint model
     trains on the PyTorch ops, step after step, and gives the eager results."""
-    monkeypatch.setattr(keypoint_kernel, "_library", None)
-    monkeypatch.setattr(keypoint_kernel, "_load_error", None)
+    monkeypatch.setattr(keypoint_kernel._NATIVE, "_library", None)
+    monkeypatch.setattr(keypoint_kernel._NATIVE, "_load_error", None)
     monkeypatch.setenv("CAUSALNAV_CACHE_DIR", str(tmp_path))
     monkeypatch.setenv("CXX", str(tmp_path) + "/no-such-compiler")
     torch.manual_seed(0)

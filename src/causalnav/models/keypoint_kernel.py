@@ -33,20 +33,11 @@ tensors only; any other input takes the PyTorch path.
 from __future__ import annotations
 
 import ctypes
-import hashlib
-import os
-import platform
-import shutil
-import subprocess
-import tempfile
-import threading
-import warnings
-from pathlib import Path
 
 import torch
 from torch.autograd.function import once_differentiable
 
-from causalnav.models.cells.ltc_kernel import _cache_dir
+from causalnav.models.native import PRELUDE, NativeLibrary
 
 __all__ = ["SOURCE", "fused_keypoints", "kernel_available", "keypoints_eager"]
 
@@ -66,27 +57,7 @@ SOURCE = r"""
 #define VECTOR_CLONES
 #endif
 
-// exp for float32 in plain arithmetic so that the channel loops vectorise (as in the LTC
-// kernel): Cody-Waite reduction and Cephes' polynomial, max relative error 8e-8 on [-87, 88.3].
-static inline __attribute__((always_inline)) float exp_f32(float x) {
-  x = x < -87.0f ? -87.0f : x;
-  x = x > 89.0f ? 89.0f : x;
-  const int32_t n = int32_t(x * 1.44269504088896341f + 128.5f) - 128;
-  const float fn = float(n);
-  const float r = (x - fn * 0.693359375f) - fn * -2.12194440e-4f;
-  float p = 1.9875691500e-4f;
-  p = p * r + 1.3981999507e-3f;
-  p = p * r + 8.3334519073e-3f;
-  p = p * r + 4.1665795894e-2f;
-  p = p * r + 1.6666665459e-1f;
-  p = p * r + 5.0000001201e-1f;
-  p = p * r * r + r + 1.0f;
-  const int32_t bits = (n + 127) << 23;
-  float scale;
-  std::memcpy(&scale, &bits, sizeof(scale));
-  return p * scale;
-}
-
+""" + PRELUDE + r"""
 template <typename F>
 static void run_frames(int64_t N, int threads, F&& frame) {
   threads = int(std::max<int64_t>(1, std::min<int64_t>(threads, N)));
@@ -221,65 +192,30 @@ extern "C" void keypoints_backward_f32(const float* z, const float* gx, const fl
 }
 """
 
-_FLAGS = ("-O3", "-std=c++17", "-shared", "-fPIC", "-pthread", "-fno-math-errno", "-fno-trapping-math",
-          "-fopenmp-simd")  # fmt: skip
-_lock = threading.Lock()
-_library: ctypes.CDLL | None = None
-_load_error: str | None = None
 _f32p, _i64 = ctypes.c_void_p, ctypes.c_int64
 #: The channel count the kernel is compiled for (the head's 16); other counts take PyTorch ops.
 FUSED_CHANNELS = 16
 
 
-def _build() -> ctypes.CDLL:
-    compiler = os.environ.get("CXX") or shutil.which("c++") or shutil.which("g++")
-    if compiler is None:
-        raise RuntimeError("no C++ compiler found (set CXX, or install g++)")
-    key = hashlib.sha256("\n".join([SOURCE, compiler, *_FLAGS, platform.machine(),
-                                    platform.system()]).encode()).hexdigest()[:16]
-    target = _cache_dir() / "keypoint_kernel" / f"libkeypoints_{key}.so"
-    if not target.exists():
-        target.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
-            source = Path(tmp) / "keypoints.cpp"
-            source.write_text(SOURCE)
-            built = Path(tmp) / target.name
-            try:
-                result = subprocess.run([compiler, *_FLAGS, str(source), "-o", str(built)],
-                                        capture_output=True, text=True, check=False)
-            except OSError as error:  # the compiler named by CXX is missing or not executable
-                raise RuntimeError(f"could not run the C++ compiler {compiler!r}: {error}") from error
-            if result.returncode != 0:
-                raise RuntimeError(f"compiling the keypoint kernel failed:\n{result.stderr[-2000:]}")
-            os.replace(built, target)  # atomic: concurrent builders never see a partial file
-    lib = ctypes.CDLL(str(target))
+def _configure(lib: ctypes.CDLL) -> None:
     lib.keypoints_forward_f32.restype = None
     lib.keypoints_forward_f32.argtypes = [_f32p, _f32p, _f32p, ctypes.c_float, _i64, _i64, _i64, _i64,
                                           _f32p, _f32p, _f32p, ctypes.c_int]
     lib.keypoints_backward_f32.restype = None
     lib.keypoints_backward_f32.argtypes = [_f32p, _f32p, _f32p, ctypes.c_float, _i64, _i64, _i64, _i64,
                                            _f32p, _f32p, _f32p, _f32p, _f32p, _f32p, ctypes.c_int]
-    return lib
 
 
-def _get_library() -> ctypes.CDLL | None:
-    """The kernel, built once per process; None (after one warning) where it cannot be built."""
-    global _library, _load_error
-    if _library is None and _load_error is None:
-        with _lock:
-            if _library is None and _load_error is None:
-                try:
-                    _library = _build()
-                except (RuntimeError, OSError) as error:
-                    _load_error = str(error)
-                    warnings.warn(f"fused keypoint kernel unavailable, the keypoint head uses PyTorch "
-                                  f"ops (same results, slower): {error}", RuntimeWarning, stacklevel=4)
-    return _library
+_NATIVE = NativeLibrary("keypoints", SOURCE, _configure, directory="keypoint_kernel",
+                        label="keypoint kernel", stacklevel=4,
+                        fallback="fused keypoint kernel unavailable, the keypoint head uses PyTorch "
+                                 "ops (same results, slower)")
 
 
-def kernel_available() -> bool:
-    """True when the fused kernel is (or can be) built and loaded on this machine."""
-    return _get_library() is not None
+_build = _NATIVE.build  # compile (unless cached) and load, without the per-process memo
+_get_library = _NATIVE.get  # built once per process; None (after one warning) where it cannot be
+#: True when the fused kernel is (or can be) built and loaded on this machine.
+kernel_available = _NATIVE.available
 
 
 def keypoints_eager(z: torch.Tensor, log_temperature: torch.Tensor, grid: torch.Tensor) -> torch.Tensor:
@@ -302,7 +238,7 @@ class _FusedKeypoints(torch.autograd.Function):
     @staticmethod
     def forward(ctx, z: torch.Tensor, log_temperature: torch.Tensor,  # type: ignore[override]
                 grid: torch.Tensor) -> torch.Tensor:
-        lib = _library
+        lib = _NATIVE.loaded()
         assert lib is not None
         n, c, h, w = z.shape
         zc = z.contiguous(memory_format=torch.channels_last)  # the conv's own layout: no copy
@@ -319,7 +255,7 @@ class _FusedKeypoints(torch.autograd.Function):
     @staticmethod
     @once_differentiable
     def backward(ctx, gout: torch.Tensor) -> tuple[torch.Tensor | None, ...]:  # type: ignore[override]
-        lib = _library
+        lib = _NATIVE.loaded()
         assert lib is not None
         zc, g, out, mx, inv = ctx.saved_tensors
         n, c, h, w = zc.shape

@@ -27,21 +27,13 @@ Two implementations with the same signature:
 from __future__ import annotations
 
 import ctypes
-import hashlib
-import os
-import platform
-import shutil
-import subprocess
-import tempfile
-import threading
-import warnings
-from pathlib import Path
 from typing import NamedTuple
 
 import torch
 
 from causalnav.errors import ConfigError
 from causalnav.models.cells.ltc_source import SOURCE as _SOURCE
+from causalnav.models.native import NativeLibrary
 
 __all__ = [
     "LTCWeights",
@@ -52,74 +44,21 @@ __all__ = [
     "ltc_recurrence_torch",
 ]
 
-# -fno-math-errno / -fno-trapping-math / -fopenmp-simd let the lane loops vectorise; none of
-# them changes results (no -ffast-math: it would reorder sums and drop NaN/inf semantics).
-_FLAGS = (
-    "-O3", "-std=c++17", "-shared", "-fPIC", "-pthread",
-    "-fno-math-errno", "-fno-trapping-math", "-fopenmp-simd",
-)  # fmt: skip
-_lock = threading.Lock()
-_library: ctypes.CDLL | None = None
-_load_error: str | None = None
 
-
-def _cache_dir() -> Path:
-    root = os.environ.get("CAUSALNAV_CACHE_DIR") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "causalnav"
-    )
-    return Path(root)
-
-
-def _build() -> ctypes.CDLL:
-    compiler = os.environ.get("CXX") or shutil.which("c++") or shutil.which("g++")
-    if compiler is None:
-        raise RuntimeError("no C++ compiler found (set CXX, or install g++)")
-    key = hashlib.sha256(
-        "\n".join([_SOURCE, compiler, *_FLAGS, platform.machine(), platform.system()]).encode()
-    ).hexdigest()[:16]
-    target = _cache_dir() / "ltc_kernel" / f"libltc_{key}.so"
-    if not target.exists():
-        target.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
-            source = Path(tmp) / "ltc.cpp"
-            source.write_text(_SOURCE)
-            built = Path(tmp) / target.name
-            result = subprocess.run(
-                [compiler, *_FLAGS, str(source), "-o", str(built)],
-                capture_output=True,
-                text=True,
-                check=False,
-            )
-            if result.returncode != 0:
-                raise RuntimeError(f"compiling the LTC kernel failed:\n{result.stderr[-2000:]}")
-            os.replace(built, target)  # atomic: concurrent builders never see a partial file
-    lib = ctypes.CDLL(str(target))
+def _configure(lib: ctypes.CDLL) -> None:
     for suffix in ("f32", "f64"):
         getattr(lib, f"ltc_forward_{suffix}").restype = None
         getattr(lib, f"ltc_backward_{suffix}").restype = None
-    return lib
 
 
-def _get_library() -> ctypes.CDLL | None:
-    global _library, _load_error
-    if _library is None and _load_error is None:
-        with _lock:
-            if _library is None and _load_error is None:
-                try:
-                    _library = _build()
-                except (RuntimeError, OSError) as error:
-                    _load_error = str(error)
-                    warnings.warn(
-                        f"fast LTC kernel unavailable, using the PyTorch path: {error}",
-                        RuntimeWarning,
-                        stacklevel=3,
-                    )
-    return _library
+_NATIVE = NativeLibrary("ltc", _SOURCE, _configure, directory="ltc_kernel", label="LTC kernel",
+                        fallback="fast LTC kernel unavailable, using the PyTorch path", stacklevel=3)
 
 
-def kernel_available() -> bool:
-    """True when the C++ kernel is (or can be) built and loaded on this machine."""
-    return _get_library() is not None
+_build = _NATIVE.build  # compile (unless cached) and load, without the per-process memo
+_get_library = _NATIVE.get  # built once per process; None (after one warning) where it cannot be
+#: True when the C++ kernel is (or can be) built and loaded on this machine.
+kernel_available = _NATIVE.available
 
 
 class LTCWeights(NamedTuple):
@@ -304,6 +243,6 @@ def ltc_recurrence(
     use_kernel = backend == "kernel" or (backend == "auto" and on_cpu and kernel_available())
     if use_kernel:
         if _get_library() is None:
-            raise RuntimeError(f"the fast LTC kernel is unavailable: {_load_error}")
+            raise RuntimeError(f"the fast LTC kernel is unavailable: {_NATIVE.error}")
         return ltc_recurrence_kernel(u, cm_t, v0, weights, wiring, unfolds, eps)
     return ltc_recurrence_torch(u, cm_t, v0, weights, wiring, unfolds, eps)

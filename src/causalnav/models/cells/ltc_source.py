@@ -5,8 +5,10 @@ Plain C++17 with no torch headers, exported with C linkage for ``ctypes``: ``ltc
 Inside, the batch is the innermost (lane) dimension, so every loop over a synapse or a neuron
 runs over contiguous batch lanes and vectorises. Batch elements are independent and are split
 across ``std::thread`` workers; parameter gradients are summed per worker in double precision,
-then across workers in a fixed order.
+then across workers in a fixed order. ``exp_f32`` comes from :data:`causalnav.models.native.PRELUDE`.
 """
+
+from causalnav.models.native import PRELUDE
 
 SOURCE = r"""
 #include <cmath>
@@ -14,6 +16,7 @@ SOURCE = r"""
 #include <cstring>
 #include <thread>
 #include <vector>
+""" + PRELUDE + r"""
 
 // Layout. Inputs from torch are batch-major and contiguous: u (B,T,F) mapped inputs,
 // cmt (B,T,N), v0 (B,N), g_h (B,T,N); per-neuron glv, gl (N); sensory synapses
@@ -23,29 +26,6 @@ SOURCE = r"""
 // vs, den (T,U,N,B) = state and denominator (with eps) after/at every unfold,
 // ssig (T,K,B) and sig (T,U,S,B) = the sensory and recurrent sigmoids.
 
-// exp for float32 in plain arithmetic, so that the sigmoid loops vectorise (libm's expf does
-// not): Cody-Waite reduction x = n ln2 + r, |r| <= ln2/2, and Cephes' expf polynomial for e^r.
-// Max relative error 8e-8 on [-87, 88.3]. Below, inputs are clamped to -87; from 88.4 on the
-// result is +inf, so a sigmoid 1 / (1 + exp(-z)) gives exactly 0 instead of a denormal (which
-// would slow every later multiply). NaN stays NaN.
-static inline float exp_f32(float x) {
-  x = x < -87.0f ? -87.0f : x;
-  x = x > 89.0f ? 89.0f : x;
-  const int32_t n = int32_t(x * 1.44269504088896341f + 128.5f) - 128;  // round(x / ln2)
-  const float fn = float(n);
-  const float r = (x - fn * 0.693359375f) - fn * -2.12194440e-4f;
-  float p = 1.9875691500e-4f;
-  p = p * r + 1.3981999507e-3f;
-  p = p * r + 8.3334519073e-3f;
-  p = p * r + 4.1665795894e-2f;
-  p = p * r + 1.6666665459e-1f;
-  p = p * r + 5.0000001201e-1f;
-  p = p * r * r + r + 1.0f;
-  const int32_t bits = (n + 127) << 23;
-  float scale;
-  std::memcpy(&scale, &bits, sizeof(scale));
-  return p * scale;
-}
 static inline float exp_any(float x) { return exp_f32(x); }
 static inline double exp_any(double x) { return std::exp(x); }
 
