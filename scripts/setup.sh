@@ -7,7 +7,7 @@
 #   - the package itself, editable, with its test tools, Ray (--ray-address), the Cosys-AirSim
 #     client (the AirSim backend's tests talk to a stand-in simulator through it) and the
 #     documentation tools (mkdocs, its Material theme, mkdocstrings),
-#   - the LTC cell's C++ kernel, compiled once.
+#   - the LTC cell's and the keypoint head's C++ kernels, compiled once.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 SUDO=""
@@ -25,7 +25,8 @@ fi
 PY=${PYTHON:-python3}
 $PY -m pip install -q ${TORCH_SPEC:-torch==2.13.0}
 $PY -m pip install -q -e ".[dev,cluster,airsim,docs]"
-# Build the LTC cell's C++ kernel now (~3 s, cached in ~/.cache/causalnav) rather than in the
+# Build the C++ kernels (LTC cell, keypoint head) now (~3 s, cached in ~/.cache/causalnav) rather than in the
 # first training run; without a compiler the cells fall back to PyTorch and this says so.
 $PY -c 'from causalnav.models.cells.ltc_kernel import kernel_available as k; print("LTC kernel:", "built" if k() else "not available, the PyTorch path is used")'
+$PY -c 'from causalnav.models.keypoint_kernel import kernel_available as k; print("keypoint kernel:", "built" if k() else "not available, the PyTorch ops are used")'
 echo "causalnav installed: $($PY -c 'import causalnav; print(causalnav.code_version())')"
