@@ -45,6 +45,10 @@ HEAVY_FIXTURES = {
     "tests/training/test_honest_table.py::runs": "honest-table",  # 3 trainings
     "tests/expert/test_pilot.py::static_run": "expert-static",  # an expert flight
     "tests/training/test_train.py::straight_run": "train-straight",  # a 2-epoch training
+    "tests/reproduce/test_table4_tiny.py::tiny": "table4-tiny",  # a three-task preset: minutes
+    "tests/evaluation/test_ood.py::ood_evals": "ood",  # two trainings, every OOD cell flown
+    "tests/evaluation/test_task_measures.py::flown": "task-measures",  # chase, hiking, occlusion flights
+    "tests/data/test_target_labels_by_task.py::collections": "labels-by-task",  # four collections
 }
 
 

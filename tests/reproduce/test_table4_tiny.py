@@ -1,6 +1,7 @@
 """The table4 preset's recipe end to end at tiny sizes: static, chase and hiking collected with
 noise and the 1 m cube, trained on target labels with the keypoint readout (static at two seeds,
-the others at one), the ten Table 4 cells flown under free, and the finer measures in the report."""
+the others at one), the ten Table 4 cells and the out-of-distribution set flown under free, and the finer measures
+and the OOD table in the report."""
 
 from __future__ import annotations
 
@@ -48,10 +49,13 @@ def test_every_task_is_collected_and_trained_on_the_recipe(tiny: Result) -> None
 
 def test_the_ten_cells_are_flown_under_free_with_the_measures_in_the_report(tiny: Result) -> None:
     from causalnav.evaluation.cells import PAPER_CELLS
+    from causalnav.evaluation.ood import OOD_SETS
     from causalnav.evaluation.table import build_closed_loop_table
 
     table = build_closed_loop_table(tiny.out / "evals")
-    assert {c for p, _, c, _ in table.entries if p == "free"} == set(PAPER_CELLS)
+    ood = {c for c in OOD_SETS["ood"] if "@" not in c}  # the out-of-distribution set, by the static runs
+    assert {c for p, w, c, _ in table.entries if (p, w) == ("free", "forest")} == set(PAPER_CELLS) | ood
+    assert {c for p, w, c, _ in table.entries if (p, w) == ("free", "neighborhood")} == {"static-clear"}
     for cell in ("occlusion-clear", "chase-fog", "hiking-clear"):
         assert {"ncp", "cnn", "expert", "forward"} <= {r for p, _, c, r in table.entries if (p, c) == ("free", cell)}
     assert table.entries[("free", "forest", "occlusion-clear", "ncp")].n == 2  # the two static seeds
@@ -60,3 +64,4 @@ def test_the_ten_cells_are_flown_under_free_with_the_measures_in_the_report(tiny
     assert table.occlusion_grid()[1]
     report = (tiny.out / "report" / "report.md").read_text()
     assert "Finer measures: hiking and chase" in report and "Occlusion: what was tested" in report
+    assert "## Out of distribution" in report and "generalise out of distribution" in report
