@@ -22,7 +22,7 @@ from pathlib import Path
 from causalnav.errors import DataError
 from causalnav.report import sections
 from causalnav.report.document import REPORT_DIR, Report, table
-from causalnav.report.ood import ood_section
+from causalnav.report.ood import ood_section, ood_table
 
 
 def _versions() -> dict[str, str]:
@@ -75,8 +75,9 @@ def build_report(results: Path, seconds: dict[str, float] | None = None,
                f"NeurIPS 2021), reproduced on causalnav's MuJoCo simulator; written "
                f"{time.strftime('%Y-%m-%d %H:%M')} by the code from the folders under `{results}`.")
     closed = sections.closed_loop_table(results)
-    dagger = sections.dagger_folders(results)  # read once: the findings and the section share it
-    findings = sections.findings(results, closed, dagger)
+    dagger = sections.dagger_folders(results)  # read once: the findings and the sections share them
+    ood = ood_table(results)
+    findings = sections.findings(results, closed, dagger, ood)
     sections.glance(report, findings, closed)
     report.add("## Findings: the evidence for each verdict\n\nPilots flown on the same starts are "
                "compared start by start (Newcombe's paired interval, McNemar's exact test; Newcombe's "
@@ -97,7 +98,8 @@ def build_report(results: Path, seconds: dict[str, float] | None = None,
     sections.worlds(report, results)
     sections.validation(report, results)
     sections.closed_loop(report, results, closed)
-    ood_section(report, results)
+    if ood is not None:
+        ood_section(report, results, ood)
     sections.recover(report, results, dagger)
     sections.analysis(report, results)
     out = results / REPORT_DIR

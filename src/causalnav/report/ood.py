@@ -90,11 +90,12 @@ def ood_findings(results: Path) -> list[Finding]:
     return [] if table is None else [ood_finding(table)]
 
 
-def ood_section(report: Any, results: Path) -> None:
-    """The report's section: the table (per protocol) and the verdict's reason."""
+def ood_section(report: Any, results: Path, table: Any = None) -> None:
+    """The report's section: the table (per protocol) and the verdict's reason; ``table``:
+    :func:`ood_table` of ``results`` when already read."""
     from causalnav.report.document import body, demote
 
-    table = ood_table(results)
+    table = ood_table(results) if table is None else table
     if table is None:
         return
     finding = ood_finding(table)

@@ -59,7 +59,10 @@ def results_page(results: Path, command: str | None = None) -> str:
     made_by = _code_versions(results)
     closed = sections.closed_loop_table(results)
     dagger = sections.dagger_folders(results)
-    found = sections.findings(results, closed, dagger)
+    from causalnav.report.ood import ood_table
+
+    ood = ood_table(results)  # read once: the findings and the table share it
+    found = sections.findings(results, closed, dagger, ood)
 
     parts = [f"# Results: preset `{name}`", ""]
     provenance = (f"Written by the code from the results folder `{results}` (preset `{name}`, "
@@ -78,20 +81,15 @@ def results_page(results: Path, command: str | None = None) -> str:
         parts += [demote(body(closed.markdown()), 1, context="cells flown"), ""]
 
     if found:
-        rows = [[f.claim, f"**{f.verdict}**", f.reason(brief=True)] for f in found]
         parts += ["## The paper's claims", "",
                   "Each verdict and its one-line reason are written by the code from the tables "
                   "(`causalnav.report.findings`); the evidence for each is in the folder's report "
-                  "(`report/report.html`).", "",
-                  table(["claim of the paper", "our results", "why"], rows), ""]
+                  "(`report/report.html`).", "", sections.verdict_table(found), ""]
 
     if closed is not None:
         parts += ["## Closed loop in the layout of the paper's Table 4", "",
                   demote(body(closed.paper_markdown()), 1, context="paper layout"), ""]
 
-    from causalnav.report.ood import ood_table
-
-    ood = ood_table(results)
     if ood is not None:
         parts += ["## Out of distribution", "", demote(body(ood.markdown()), 1, context="out of distribution"), ""]
 

@@ -107,17 +107,22 @@ def closed_loop_table(results: Path) -> Any:
 CLOSED_LOOP_FIGURE = "closed-loop.png"
 
 
+def verdict_table(found: list[Finding]) -> str:
+    """The claims as a Markdown table: claim, verdict, the brief one-line reason."""
+    from causalnav.report.document import table as markdown_table
+
+    rows = [[f.claim, f"**{f.verdict}**", f.reason(brief=True)] for f in found]
+    return markdown_table(["claim of the paper", "our results", "why"], rows)
+
+
 def glance(report: Report, found: list[Finding], closed: Any) -> None:
     """The report's first screen: every claim's verdict with a one-line reason, and the chart of
     success per model per cell beside the baselines (the evidence follows further down);
     ``closed``: :func:`closed_loop_table`."""
-    from causalnav.report.document import table as markdown_table
-
-    rows = [[f.claim, f"**{f.verdict}**", f.reason(brief=True)] for f in found]
-    verdicts = markdown_table(["claim of the paper", "our results", "why"], rows)
+    verdicts = verdict_table(found)
     # in a div of its own so its lines wrap to the page's width (the other tables scroll)
     report.add("## At a glance\n\n" + (f'<div class="verdicts" markdown="1">\n\n{verdicts}\n\n</div>'
-                                        if rows else "Nothing was measured yet."))
+                                        if found else "Nothing was measured yet."))
     if closed is not None:
         path = closed.figure(report.figures / CLOSED_LOOP_FIGURE)
         report.figure(path, "closed-loop success per cell with 95% Wilson intervals, every model beside "
@@ -258,9 +263,15 @@ def _validation_rows(results: Path) -> list[dict[str, Any]]:
     return rows
 
 
-def findings(results: Path, table: Any, dagger: list[tuple[str, list[Any]]] | None = None) -> list[Finding]:
+#: ``findings(..., ood=READ)``: read the OOD table here (None means nothing flew out of distribution).
+READ: Any = object()
+
+
+def findings(results: Path, table: Any, dagger: list[tuple[str, list[Any]]] | None = None,
+             ood: Any = READ) -> list[Finding]:
     """Every claim's verdict, from the tables on disk (``table``: :func:`closed_loop_table`;
-    ``dagger``: :func:`dagger_folders`, read here when not given)."""
+    ``dagger``: :func:`dagger_folders`, read here when not given; ``ood``:
+    :func:`causalnav.report.ood.ood_table`, read here when not given)."""
     out: list[Finding] = []
     validation_rows = _validation_rows(results)
     if validation_rows:
@@ -277,7 +288,9 @@ def findings(results: Path, table: Any, dagger: list[tuple[str, list[Any]]] | No
     attention = _attention_rows(results)
     if attention:
         out.append(attention_findings(attention))
-    from causalnav.report.ood import ood_findings
+    from causalnav.report.ood import ood_finding, ood_table
 
-    out += ood_findings(results)  # the follow-up paper's claim, where static cells flew out of distribution
+    ood = ood_table(results) if ood is READ else ood
+    if ood is not None:  # the follow-up paper's claim, where static cells flew out of distribution
+        out.append(ood_finding(ood))
     return out
