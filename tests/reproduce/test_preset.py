@@ -196,8 +196,9 @@ def test_the_table4_preset_is_the_recipe_on_every_task_under_free(tmp_path: Path
         ("neighborhood", "static-clear")}  # the new scenery: the forest's static runs flown there
     for config in configs:
         if config.world != "forest" or not set(config.cells) <= set(PAPER_CELLS):
-            runs = [r for r in config.pilots if "/runs/" in r]
-            assert len(runs) == 10 and all("/static-forest/" in r for r in runs) and config.trials >= 30
+            runs = [r for r in config.pilots if "/runs/" in r]  # one run per family: ood_seeds = [0]
+            assert len(runs) == 5 and all("/static-forest/" in r and r.endswith("/seed0") for r in runs)
+            assert config.trials >= 30
             continue
         runs = [r for r in config.pilots if "/runs/" in r]
         task = config.cells[0].split("-")[0]

@@ -100,8 +100,9 @@ class Plan:
         e = self.preset.evaluate
         # (cell, the world it is flown in: "" for the runs' own)
         cells = [(c, "") for c in resolve_cells(e.cells)]
-        cells += [(c, w) for w, names in (cells_by_world(e.ood, "") if e.ood else {}).items()
-                  for c in resolve_cells(names) if (c, w) not in cells]
+        ood = [(c, w) for w, names in (cells_by_world(e.ood, "") if e.ood else {}).items()
+               for c in resolve_cells(names) if (c, w) not in cells]
+        cells += ood
         configs = []
         for yaw in self.preset.data.yaw:
             protocol = PROTOCOL_OF_YAW[yaw]
@@ -109,7 +110,8 @@ class Plan:
                 for cell, where in cells:
                     task = TRAINED_ON.get(cell.task, cell.task)
                     runs = [str(r.path) for r in self.runs if (r.dataset.yaw, r.dataset.world, r.dataset.task)
-                            == (yaw, world, task)]
+                            == (yaw, world, task)
+                            and not (e.ood_seeds and (cell, where) in ood and r.seed not in e.ood_seeds)]
                     pilots = tuple(runs) + tuple(e.baselines)
                     if not pilots:
                         continue
@@ -283,6 +285,8 @@ def stage_train(plan: Plan, view: LiveView, devices: int, strategy: str | None) 
         def on_train_epoch_end(self, trainer: pl.Trainer, module: pl.LightningModule) -> None:
             advance(1)
 
+    parallel = t.workers > 1 and devices == 1 and strategy is None
+    pending = []
     for run in plan.runs:
         summary = run.path / "summary.json"
         if summary.is_file() and json.loads(summary.read_text()).get("finished"):
@@ -291,6 +295,8 @@ def stage_train(plan: Plan, view: LiveView, devices: int, strategy: str | None) 
         kwargs: dict[str, Any] = {"devices": devices}
         if strategy is not None:
             kwargs["strategy"] = strategy
+        if parallel:
+            kwargs["threads"] = 1  # one core per run: the runs share the machine
         config = TrainConfig(model=run.model, data=str(run.dataset.path), seed=run.seed, epochs=t.epochs,
                              window=t.window, stride=t.stride, batch_size=t.batch_size,
                              out=str(run.root), progress_bar=False, label=t.label,
@@ -299,8 +305,39 @@ def stage_train(plan: Plan, view: LiveView, devices: int, strategy: str | None) 
         if summary.is_file():
             done_epochs = (json.loads(summary.read_text()).get("last_epoch") or -1) + 1
         advance(done_epochs)
-        train(config, callbacks=[Epochs()])
+        if parallel:
+            pending.append((config, t.epochs - done_epochs))
+        else:
+            train(config, callbacks=[Epochs()])
+    if pending:
+        _train_in_processes(pending, t.workers, advance)
     view.done("train")
+
+
+def _train_one(config: Any) -> None:
+    from causalnav.training import train
+
+    train(config)
+
+
+def _train_in_processes(pending: list[tuple[Any, int]], workers: int, advance: Callable[[int], None]) -> None:
+    """Train ``pending`` (config, epochs left) on ``workers`` spawned processes, in plan order;
+    each run's epochs count when it finishes. The first failure stops the stage with its error
+    (the runs already finished are kept; a rerun resumes the others)."""
+    import multiprocessing
+    from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
+
+    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = {pool.submit(_train_one, config): left for config, left in pending}
+        remaining = set(futures)
+        while remaining:
+            done, remaining = wait(remaining, return_when=FIRST_EXCEPTION)
+            for future in done:
+                if future.exception() is not None:
+                    for other in remaining:
+                        other.cancel()
+                    raise future.exception()
+                advance(futures[future])
 
 
 def stage_validation(plan: Plan, view: LiveView) -> list[Path]:

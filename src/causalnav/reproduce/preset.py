@@ -131,7 +131,10 @@ class TrainStage:
     ``settings`` are the model settings of ``train --set`` for every model (a TOML inline table,
     e.g. ``settings = { readout = "keypoints" }``). ``task_seeds`` gives a task its own training
     seeds instead of ``seeds`` (e.g. ``task_seeds = { static = [0, 1] }``: two seeds where the
-    claims are judged, ``seeds`` for the other tasks); see :meth:`seeds_for`."""
+    claims are judged, ``seeds`` for the other tasks); see :meth:`seeds_for`. ``workers``: runs
+    trained at once, each in its own process with one torch thread (on 2 cores, 2 runs at once
+    train more windows per second than one run on 2 threads: ``benchmarks/train_throughput.py``);
+    ``1`` trains them one after another on torch's default threads."""
 
     models: tuple[str, ...] = ("ncp", "cnn")
     seeds: tuple[int, ...] = (0,)
@@ -142,6 +145,7 @@ class TrainStage:
     label: str = "displacement"
     settings: dict[str, Any] = field(default_factory=dict)
     task_seeds: dict[str, tuple[int, ...]] = field(default_factory=dict)
+    workers: int = 1
 
     def __post_init__(self) -> None:
         from causalnav.data.windows import check_label_kind
@@ -161,7 +165,7 @@ class TrainStage:
             raise ConfigError(f"[train] seeds = {seeds!r} must be a non-empty list of integers")
         object.__setattr__(self, "seeds", tuple(_positive("train", "seeds", s, zero=True) for s in seeds))
         object.__setattr__(self, "task_seeds", _per_task("train", "task_seeds", self.task_seeds, None, _seed_list))
-        for name in ("epochs", "window", "stride", "batch_size"):
+        for name in ("epochs", "window", "stride", "batch_size", "workers"):
             _positive("train", name, getattr(self, name))
 
     def seeds_for(self, task: str) -> tuple[int, ...]:
@@ -177,10 +181,12 @@ class EvaluateStage:
     a name may give the world it is flown in (``static-clear@neighborhood``), else the run's
     training world; ``["ood"]`` is the follow-up paper's set (neighborhood, dusk, snow, noise,
     motion blur, 25-40 m targets). ``causalnav table ood`` and the report compare them with
-    ``static-clear``."""
+    ``static-clear``. ``ood_seeds``: the training seeds whose runs fly the ``ood`` cells (empty:
+    every seed), e.g. ``[0]`` for one run per family where the budget is short."""
 
     cells: tuple[str, ...] = ("static-clear",)
     ood: tuple[str, ...] = ()
+    ood_seeds: tuple[int, ...] = ()
     trials: int = 2
     baselines: tuple[str, ...] = ("expert", "straight", "forward")
     interventions: tuple[str, ...] = ()
@@ -204,6 +210,10 @@ class EvaluateStage:
         for i in self.interventions:
             if i not in INTERVENTIONS:
                 raise ConfigError(f"[evaluate] interventions: {i!r} is not one of {', '.join(INTERVENTIONS)}")
+        if not isinstance(self.ood_seeds, list | tuple):
+            raise ConfigError(f"[evaluate] ood_seeds = {self.ood_seeds!r} must be a list of training seeds, e.g. [0]")
+        object.__setattr__(self, "ood_seeds", tuple(_positive("evaluate", "ood_seeds", s, zero=True)
+                                                    for s in self.ood_seeds))
         _positive("evaluate", "trials", self.trials)
         _positive("evaluate", "workers", self.workers)
         _positive("evaluate", "video", self.video, zero=True)
