@@ -235,3 +235,17 @@ def test_per_task_seeds_and_episodes_are_checked_and_round_trip(tmp_path: Path) 
     mine.write_text(text.replace("task_episodes = {}", "task_episodes = { hiking = 4 }"))
     with pytest.raises(ConfigError, match=r"task_episodes names 'hiking', which \[data\] tasks does not collect"):
         load_preset(mine)
+
+
+def test_the_help_lists_every_shipped_preset_with_its_own_description() -> None:
+    from typer.testing import CliRunner
+
+    from causalnav.cli.main import app
+    from causalnav.reproduce.preset import PRESET_NAMES, preset_descriptions
+
+    descriptions = preset_descriptions()
+    assert set(descriptions) == set(PRESET_NAMES) and all(descriptions.values())
+    assert descriptions["table4"] == load_preset("table4").description
+    result = CliRunner().invoke(app, ["reproduce", "--help"], env={"COLUMNS": "400"})
+    assert result.exit_code == 0
+    assert all(f"{name}:" in " ".join(result.output.split()) for name in PRESET_NAMES)

@@ -7,9 +7,12 @@ from typing import Annotated
 
 import typer
 
+from causalnav.reproduce.preset import preset_descriptions
+
 
 def reproduce_command(
-    preset: Annotated[str, typer.Option(help="smoke (minutes), quick (under an hour on 2 cores), table4 (all ten Table 4 cells flown by sight under free, five families; about 3 h 50 min on 2 cores, estimated), table4-bc (the same cells by plain behaviour cloning, both protocols; about 1 h 30 min), recover (the recipe that flies by sight under free; about 1 h 15 min), paper (the paper's sizes), or a preset file.")] = "smoke",
+    preset: Annotated[str, typer.Option(help="A shipped preset, or a preset file (copy one from causalnav/reproduce/presets/). "
+                                         + "; ".join(f"{n}: {d}" for n, d in preset_descriptions().items()) + ".")] = "smoke",
     out: Annotated[Path, typer.Option("--out", "-o", help="Results folder; rerun the same command to continue an interrupted run.")] = Path("results"),
     ray_address: Annotated[str | None, typer.Option(help="Collect and evaluate on Ray: 'local' or a cluster address.")] = None,
     devices: Annotated[int, typer.Option(help="Training devices (more than 1: data-parallel).")] = 1,

@@ -346,6 +346,14 @@ def preset_from_dict(raw: dict[str, Any], source: str) -> Preset:
     return Preset(**kwargs)
 
 
+def preset_descriptions() -> dict[str, str]:
+    """Each shipped preset's ``description`` (its sizes and time), read from its file: the one
+    place they are written (``causalnav reproduce --help`` lists them)."""
+    folder = resources.files("causalnav.reproduce").joinpath("presets")
+    return {name: tomllib.loads(folder.joinpath(f"{name}.toml").read_text()).get("description", "")
+            for name in PRESET_NAMES}
+
+
 def load_preset(name_or_path: str | Path) -> Preset:
     """A shipped preset by name, or a TOML file by path."""
     text: str
