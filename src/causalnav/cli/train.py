@@ -66,7 +66,7 @@ def register(app: typer.Typer) -> None:
         label: Annotated[str, typer.Option(help="Training labels: displacement (the paper's: the flown motion), expert (the expert's label of each state; datasets collected since format 2) target (the straight direction to the target from each recorded state) or avoid (around what the frame shows; first `causalnav data relabel DATA --label avoid`).")] = "displacement",
         extra_data: Annotated[list[Path] | None, typer.Option("--extra-data", help="Another dataset whose every episode trains too (e.g. a DAgger round); repeatable. Validation and test stay on --data.")] = None,
         init_from: Annotated[Path | None, typer.Option(help="Warm start: begin from this run's best weights (same model and image size).")] = None,
-        augment: Annotated[list[str] | None, typer.Option(help="Training augmentation, repeatable: flip (half the windows mirrored left-right, their labels' lateral part negated).")] = None,
+        augment: Annotated[list[str] | None, typer.Option(help="Training augmentation, repeatable: flip (half the windows mirrored left-right, their labels' lateral part negated); photometric (haze, exposure, blur and sensor noise drawn per window on the clear training frames: a robustness ablation). Validation and test windows stay unchanged.")] = None,
     ) -> None:
         """Train a model on a dataset with the paper's protocol; rerun to resume."""
         from rich.console import Console

@@ -134,7 +134,9 @@ class TrainStage:
     claims are judged, ``seeds`` for the other tasks); see :meth:`seeds_for`. ``workers``: runs
     trained at once, each in its own process with one torch thread (on 2 cores, 2 runs at once
     train more windows per second than one run on 2 threads: ``benchmarks/train_throughput.py``);
-    ``1`` trains them one after another on torch's default threads."""
+    ``1`` trains them one after another on torch's default threads. ``augment``: training
+    augmentations of every run (``train --augment``); ``["photometric"]`` is an ablation of the
+    clear-weather protocol (the data stay clear): compare it with the same preset without it."""
 
     models: tuple[str, ...] = ("ncp", "cnn")
     seeds: tuple[int, ...] = (0,)
@@ -146,10 +148,12 @@ class TrainStage:
     settings: dict[str, Any] = field(default_factory=dict)
     task_seeds: dict[str, tuple[int, ...]] = field(default_factory=dict)
     workers: int = 1
+    augment: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         from causalnav.data.windows import check_label_kind
         from causalnav.models import MODEL_NAMES
+        from causalnav.training.config import AUGMENTATIONS
 
         check_label_kind(self.label)
         if not isinstance(self.settings, dict):
@@ -160,6 +164,11 @@ class TrainStage:
         for model in self.models:
             if model not in MODEL_NAMES:
                 raise ConfigError(f"[train] models: unknown model {model!r}; known: {', '.join(MODEL_NAMES)}")
+        object.__setattr__(self, "augment", _strings("train", "augment", self.augment))
+        for name in self.augment:
+            if name not in AUGMENTATIONS or self.augment.count(name) > 1:
+                raise ConfigError(f"[train] augment = {list(self.augment)!r}: give each of "
+                                  f"{', '.join(AUGMENTATIONS)} at most once")
         seeds = self.seeds
         if not isinstance(seeds, list | tuple) or not seeds:
             raise ConfigError(f"[train] seeds = {seeds!r} must be a non-empty list of integers")

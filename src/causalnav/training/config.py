@@ -22,7 +22,7 @@ MAX_EPOCHS = 30
 #: Accepted values of ``TrainConfig.device`` (Lightning accelerator names).
 DEVICES = ("auto", "cpu", "gpu", "cuda", "mps")
 #: Training-time augmentations (:attr:`TrainConfig.augment`).
-AUGMENTATIONS = ("flip",)
+AUGMENTATIONS = ("flip", "photometric")
 #: Accepted values of ``TrainConfig.strategy``: ``"auto"`` (one process per device; DDP when
 #: ``devices > 1``) or ``"ddp"`` (DistributedDataParallel; Lightning re-runs the command once per
 #: extra device, and on CPU the processes talk over the gloo backend).
@@ -97,7 +97,10 @@ class TrainConfig:
             start; the same model and image size); ``None``: fresh weights from ``seed``.
         augment: training-time augmentations, of :data:`AUGMENTATIONS`: ``"flip"`` mirrors
             half the training windows left-right (every frame of a window alike) and negates
-            their labels' lateral component; drawn from ``(seed, epoch)``, so a resumed run
+            their labels' lateral component; ``"photometric"`` hazes, re-exposes, blurs and adds
+            sensor noise to the training windows' images, one draw per window (every frame alike;
+            :mod:`causalnav.training.augment`): an ablation of clear-weather training, the data
+            stay clear. Both compose (flip first). Drawn from ``(seed, epoch)``, so a resumed run
             draws the same. Validation and test windows are never changed.
     """
 

@@ -29,6 +29,7 @@ from lightning.pytorch.trainer.states import TrainerFn
 from causalnav.errors import ConfigError
 from causalnav.models import Policy
 from causalnav.models.run import CKPT_KEY
+from causalnav.training.augment import photometric
 from causalnav.training.baselines import STRAIGHT_AHEAD, constant_directions
 from causalnav.training.config import TrainConfig
 from causalnav.training.losses import cosine_terms
@@ -113,6 +114,9 @@ class PolicyModule(pl.LightningModule):
             images, labels = batch
             which = torch.rand(images.shape[0], generator=self._augment_generator) < 0.5
             batch = flip_windows(images, labels, which)
+        if "photometric" in self.config.augment:
+            images, labels = batch
+            batch = (photometric(images, self._augment_generator), labels)
         total, count = self._terms(batch)
         loss = total / count.clamp_min(1.0)
         if not torch.isfinite(loss):
