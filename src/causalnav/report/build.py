@@ -90,8 +90,7 @@ def build_report(results: Path, seconds: dict[str, float] | None = None,
     report.add("**Versions**\n\n" + table(["package", "version"], [[k, v] for k, v in _versions().items()]))
     report.add("**Machine**\n\n" + table(["", ""], [[k, v] for k, v in _machine().items()]))
     stage_rows = [[k, f"{seconds.get(k, 0.0):.0f} s", f"{total_seconds.get(k, 0.0):.0f} s"]
-                  for k in ("collect", "train", "validation", "evaluate", "dagger", "analysis", "report")
-                  if k in seconds or k in total_seconds]
+                  for k in dict.fromkeys([*total_seconds, *seconds])]  # in the order the stages ran
     stage_rows.append(["all", f"{sum(seconds.values()):.0f} s", f"{sum(total_seconds.values()):.0f} s"])
     report.add("**Time per stage** (this run; all runs into this folder, when it was resumed)\n\n"
                + table(["stage", "this run", "all runs"], stage_rows))

@@ -27,10 +27,6 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-#: The stages in the order the time table lists them.
-STAGES = ("collect", "train", "validation", "evaluate", "dagger", "analysis", "report")
-
-
 def _code_versions(results: Path) -> list[str]:
     """The code versions recorded by the evaluations and runs of ``results`` (sorted, unique)."""
     found: set[str] = set()
@@ -114,7 +110,7 @@ def results_page(results: Path, command: str | None = None) -> str:
     if timings_file.is_file():
         timings = json.loads(timings_file.read_text())
         seconds = timings.get("total_seconds", {})
-        rows = [[k, f"{seconds[k]:.0f} s"] for k in STAGES if k in seconds]
+        rows = [[k, f"{v:.0f} s"] for k, v in seconds.items()]  # in the order the stages ran
         rows.append(["all", f"{sum(seconds.values()):.0f} s"])
         finished = [r.get("finished", "?") for r in timings.get("runs", [])]
         parts += ["## Time per stage", "",
