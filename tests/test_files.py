@@ -35,3 +35,16 @@ def test_a_failed_write_keeps_the_old_file_and_removes_the_temporary(tmp_path: P
         write_atomic(path, "half \udc80 written")  # a lone surrogate cannot be encoded
     assert path.read_text() == '{"old": true}\n'
     assert sorted(p.name for p in tmp_path.iterdir()) == ["manifest.json"]
+
+
+def test_write_csv_writes_a_header_and_the_rows_and_replaces_a_file_whole(tmp_path: Path) -> None:
+    import csv
+
+    from causalnav.files import write_csv
+
+    path = tmp_path / "t.csv"
+    path.write_text("old,contents\n1,2\n3,4\n5,6\n")
+    assert write_csv(path, ["a", "b"], [{"a": 1, "b": "x, y"}, {"a": 2, "b": ""}]) == path
+    with path.open(newline="") as f:
+        assert list(csv.DictReader(f)) == [{"a": "1", "b": "x, y"}, {"a": "2", "b": ""}]
+    assert [p.name for p in tmp_path.iterdir()] == ["t.csv"]  # no temporary file left beside it

@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import contextlib
 import os
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 
 def write_atomic(path: str | os.PathLike[str], data: str | bytes, *, durable: bool = False) -> Path:
@@ -38,3 +40,16 @@ def write_atomic(path: str | os.PathLike[str], data: str | bytes, *, durable: bo
             tmp.unlink()
         raise
     return path
+
+
+def write_csv(path: str | os.PathLike[str], columns: Sequence[str], rows: Iterable[Mapping[str, Any]]) -> Path:
+    """``rows`` (dicts keyed by ``columns``) as a CSV file with a header line, written atomically
+    (a reader never sees half a table); return its path."""
+    import csv
+    import io
+
+    text = io.StringIO(newline="")
+    writer = csv.DictWriter(text, fieldnames=list(columns))
+    writer.writeheader()
+    writer.writerows(rows)
+    return write_atomic(path, text.getvalue())

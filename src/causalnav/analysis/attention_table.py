@@ -10,7 +10,6 @@ covers); 1 = a uniform map, the mask itself scores the maximum.
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 from dataclasses import asdict, dataclass
@@ -19,6 +18,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+from causalnav.files import write_csv
 
 if TYPE_CHECKING:
     from rich.table import Table
@@ -119,12 +120,7 @@ class AttentionTable:
 
     def write_csv(self, path: Path) -> Path:
         """One line per row, :data:`CSV_COLUMNS`."""
-        with path.open("w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=CSV_COLUMNS)
-            writer.writeheader()
-            for row in self.rows:
-                writer.writerow(asdict(row))
-        return path
+        return write_csv(path, CSV_COLUMNS, (asdict(row) for row in self.rows))
 
     def rich_table(self) -> Table:
         """The same rows as a rich table for the console."""

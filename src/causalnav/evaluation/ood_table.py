@@ -16,7 +16,6 @@ One table per protocol.
 
 from __future__ import annotations
 
-import csv
 import json
 from collections import defaultdict
 from collections.abc import Sequence
@@ -29,6 +28,7 @@ from causalnav.evaluation.cells import EvalCell, weather_short_names
 from causalnav.evaluation.folders import RECORDS_FILE, SETTINGS_FILE, read_records
 from causalnav.evaluation.stats import SuccessRate, newcombe_difference
 from causalnav.evaluation.table import PILOT_ORDER, TITLES, _markdown_table
+from causalnav.files import write_csv
 from causalnav.pilots import BASELINES
 
 #: The tasks whose cells are a static target at some range.
@@ -228,12 +228,7 @@ class OodTable:
         out.mkdir(parents=True, exist_ok=True)
         md = out / "ood.md"
         md.write_text(self.markdown())
-        path = out / "ood.csv"
-        with path.open("w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=CSV_COLUMNS)
-            writer.writeheader()
-            writer.writerows(self.csv_rows())
-        return md, path
+        return md, write_csv(out / "ood.csv", CSV_COLUMNS, self.csv_rows())
 
 
 LEGEND = ("Static models trained in the forest in clear weather at 8-24 m, flown in new scenery, "

@@ -10,7 +10,6 @@ trials than asked is marked as partial.
 
 from __future__ import annotations
 
-import csv
 import json
 from collections import defaultdict
 from dataclasses import dataclass, field
@@ -21,6 +20,7 @@ from causalnav.errors import ConfigError, DataError
 from causalnav.evaluation.cells import PAPER_CELLS, PAPER_N, PAPER_SUCCESS
 from causalnav.evaluation.folders import RECORDS_FILE, SETTINGS_FILE, read_records
 from causalnav.evaluation.stats import SuccessRate
+from causalnav.files import write_csv
 from causalnav.pilots import BASELINES
 
 PILOT_ORDER = ("expert", "straight", "forward", "cnn", "lstm", "odernn", "ctgru", "ncp", "cfc", "wired-cfc")
@@ -364,11 +364,7 @@ LEGEND]
         md.write_text(self.markdown())
         paper = out / "closed_loop_paper.md"
         paper.write_text(self.paper_markdown())
-        path = out / "closed_loop.csv"
-        with path.open("w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=CSV_COLUMNS)
-            writer.writeheader()
-            writer.writerows(self.csv_rows())
+        path = write_csv(out / "closed_loop.csv", CSV_COLUMNS, self.csv_rows())
         return md, paper, path, self.figure(out / "closed_loop.png")
 
 

@@ -16,13 +16,13 @@ A model whose loss ties or trails a constant direction has not shown that it use
 
 from __future__ import annotations
 
-import csv
 import statistics
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from causalnav.files import write_csv
 from causalnav.training.paper_numbers import (
     MODEL_ORDER,
     MODEL_TITLES,
@@ -272,11 +272,7 @@ class ValidationTable:
         out.mkdir(parents=True, exist_ok=True)
         md_path, csv_path = out / "validation.md", out / "validation.csv"
         md_path.write_text(self.markdown())
-        with csv_path.open("w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=CSV_COLUMNS)
-            writer.writeheader()
-            writer.writerows(self.csv_rows())
-        return md_path, csv_path
+        return md_path, write_csv(csv_path, CSV_COLUMNS, self.csv_rows())
 
     def rich_tables(self) -> list[Any]:
         """``rich.table.Table`` objects for printing: the paper's layout per task, then one per
