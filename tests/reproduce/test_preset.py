@@ -14,8 +14,8 @@ from causalnav.reproduce.pipeline import Plan, check_out
 @pytest.mark.parametrize("name", PRESET_NAMES)
 def test_shipped_presets_load_and_round_trip(name: str, tmp_path: Path) -> None:
     preset = load_preset(name)
-    # every shipped preset flies the free protocol; recover and table4 have no paper-protocol data
-    free_only = name in ("recover", "table4")
+    # every shipped preset flies the free protocol; recover and the table4s have no paper-protocol data
+    free_only = name in ("recover", "table4", "table4-static")
     assert preset.name == name and preset.protocols == (("free",) if free_only else ("paper", "free"))
     copy = tmp_path / "mine.toml"
     copy.write_text(preset.to_toml())
@@ -29,7 +29,7 @@ def test_paper_preset_has_the_papers_sizes() -> None:
 
 
 def test_bad_presets_name_what_is_wrong(tmp_path: Path) -> None:
-    with pytest.raises(ConfigError, match=r"unknown preset 'huge'.*smoke, quick, table4, table4-bc, paper"):
+    with pytest.raises(ConfigError, match=r"unknown preset 'huge'.*smoke, quick, table4, table4-static, table4-bc, paper"):
         load_preset("huge")
     text = load_preset("smoke").to_toml()
     bad = tmp_path / "bad.toml"
@@ -249,3 +249,25 @@ def test_the_help_lists_every_shipped_preset_with_its_own_description() -> None:
     result = CliRunner().invoke(app, ["reproduce", "--help"], env={"COLUMNS": "400"})
     assert result.exit_code == 0
     assert all(f"{name}:" in " ".join(result.output.split()) for name in PRESET_NAMES)
+
+
+def test_table4_static_is_table4_without_chase_hiking_and_the_second_seed(tmp_path: Path) -> None:
+    """Its static seed-0 runs and their flights are exactly table4's: the same datasets, run
+    settings and evaluation configs (seeds, n, baselines) for those runs."""
+    import warnings
+
+    full, half = Plan.of(load_preset("table4"), tmp_path), Plan.of(load_preset("table4-static"), tmp_path)
+    assert [d for d in full.datasets if d.task == "static"] == half.datasets
+    assert [r for r in full.runs if r.dataset.task == "static" and r.seed == 0] == half.runs
+    assert load_preset("table4").data == load_preset("table4-static").data.__class__(
+        **{**load_preset("table4-static").data.__dict__, "tasks": ("static", "chase", "hiking"),
+           "task_episodes": {"chase": 100, "hiking": 60}})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ours = half.evaluations()
+        theirs = {(c.cells, c.world): c for c in full.evaluations()}
+    assert ours and all(c.cells[0].split("-")[0] in ("static", "occlusion") for c in ours)
+    for config in ours:
+        other = theirs[(config.cells, config.world)]
+        seed0 = tuple(p for p in other.pilots if not p.endswith("/seed1"))
+        assert (config.pilots, config.trials, config.seed) == (seed0, other.trials, other.seed)

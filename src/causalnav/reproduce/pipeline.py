@@ -300,7 +300,8 @@ def stage_train(plan: Plan, view: LiveView, devices: int, strategy: str | None) 
         config = TrainConfig(model=run.model, data=str(run.dataset.path), seed=run.seed, epochs=t.epochs,
                              window=t.window, stride=t.stride, batch_size=t.batch_size,
                              out=str(run.root), progress_bar=False, label=t.label,
-                             model_overrides=t.settings, augment=t.augment, **kwargs)
+                             model_overrides=t.settings, augment=t.augment, val_stride=t.val_stride or None,
+                             **kwargs)
         done_epochs = 0
         if summary.is_file():
             done_epochs = (json.loads(summary.read_text()).get("last_epoch") or -1) + 1

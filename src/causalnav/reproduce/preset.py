@@ -1,6 +1,6 @@
 """Presets of ``causalnav reproduce``: versioned TOML files that say how big each stage is.
 
-``smoke``, ``quick``, ``table4``, ``table4-bc``, ``recover`` and ``paper`` ship in ``causalnav/reproduce/presets/``; a path to a file
+``smoke``, ``quick``, ``table4``, ``table4-static``, ``table4-bc``, ``recover`` and ``paper`` ship in ``causalnav/reproduce/presets/``; a path to a file
 of the same form works too (copy one and edit it). :func:`load_preset` validates every key:
 an unknown one is named with the allowed ones.
 
@@ -27,7 +27,7 @@ else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
 PRESET_VERSION = 1
-PRESET_NAMES = ("smoke", "quick", "table4", "table4-bc", "paper", "recover")
+PRESET_NAMES = ("smoke", "quick", "table4", "table4-static", "table4-bc", "paper", "recover")
 #: The protocol each recording yaw rule is flown under.
 PROTOCOL_OF_YAW = {"target": "paper", "velocity": "free"}
 
@@ -136,7 +136,10 @@ class TrainStage:
     train more windows per second than one run on 2 threads: ``benchmarks/train_throughput.py``);
     ``1`` trains them one after another on torch's default threads. ``augment``: training
     augmentations of every run (``train --augment``); ``["photometric"]`` is an ablation of the
-    clear-weather protocol (the data stay clear): compare it with the same preset without it."""
+    clear-weather protocol (the data stay clear): compare it with the same preset without it.
+    ``val_stride``: records between validation (and test) windows (``train --val-stride``; 0:
+    train's default, ``min(window, 8)``); ``val_stride = window`` scores every held-out frame
+    once instead of ``window / 8`` times, for a fraction of the validation time."""
 
     models: tuple[str, ...] = ("ncp", "cnn")
     seeds: tuple[int, ...] = (0,)
@@ -149,6 +152,7 @@ class TrainStage:
     task_seeds: dict[str, tuple[int, ...]] = field(default_factory=dict)
     workers: int = 1
     augment: tuple[str, ...] = ()
+    val_stride: int = 0
 
     def __post_init__(self) -> None:
         from causalnav.data.windows import check_label_kind
@@ -176,6 +180,7 @@ class TrainStage:
         object.__setattr__(self, "task_seeds", _per_task("train", "task_seeds", self.task_seeds, None, _seed_list))
         for name in ("epochs", "window", "stride", "batch_size", "workers"):
             _positive("train", name, getattr(self, name))
+        _positive("train", "val_stride", self.val_stride, zero=True)
 
     def seeds_for(self, task: str) -> tuple[int, ...]:
         """The training seeds of the runs on ``task``'s data: its ``task_seeds``, else ``seeds``."""
