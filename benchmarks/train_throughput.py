@@ -17,14 +17,23 @@ round-robin, in the same run, on the same inputs and weights):
   of ``--batch`` windows x ``--steps`` frames, the cosine loss of training, backward, Adam) with
   either head (goal >= 1.8); ``train_step_fused_vs_eager`` is the NCP's;
 - ``train_windows_per_s_<model>`` (fused, the default) and ``train_windows_per_s_<model>_eager``;
-- ``validation_step_fused_vs_eager``: the NCP's forward pass without gradients (validation).
+- ``validation_step_fused_vs_eager``: the NCP's forward pass without gradients (validation);
+- with ``--runs-at-once``: ``train_2x1_vs_1x2_<model>``, the training windows per second of two
+  processes training at once on one torch thread each (a preset's ``[train] workers = 2``) over
+  one process on two threads (``workers = 1``), each side a fresh process timing ``--repeats``
+  fused steps, the sides alternated ``--rounds`` times (median); ``train_2x1_vs_1x2`` is the
+  first model's.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import statistics
+import subprocess
 import sys
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -161,6 +170,38 @@ def stage_profile(name: str, batch: int, steps: int, repeats: int, data: str | N
     return result
 
 
+def _worker(name: str, batch: int, steps: int, repeats: int) -> None:
+    """``--worker``: time ``repeats`` fused training steps of ``name`` on this process's threads
+    after one warm-up step; print the windows per second."""
+    fns, _ = training_steps(name, batch, steps)
+    fns["fused"]()
+    start = time.perf_counter()
+    for _ in range(repeats):
+        fns["fused"]()
+    print(batch * repeats / (time.perf_counter() - start))
+
+
+def runs_at_once(name: str, batch: int, steps: int, repeats: int, rounds: int) -> dict[str, float]:
+    """Windows/s of 2 processes x 1 thread (summed) and of 1 process x 2 threads, alternated."""
+    def launch(threads: int) -> subprocess.Popen[str]:
+        env = {**os.environ, "OMP_NUM_THREADS": str(threads)}
+        return subprocess.Popen([sys.executable, __file__, "--worker", name, "--threads", str(threads),
+                                 "--batch", str(batch), "--steps", str(steps), "--repeats", str(repeats)],
+                                stdout=subprocess.PIPE, text=True, env=env)
+
+    def rate(procs: list[subprocess.Popen[str]]) -> float:
+        outs = [p.communicate()[0] for p in procs]
+        if any(p.returncode for p in procs):
+            raise RuntimeError(f"a --worker process failed: {outs}")
+        return sum(float(o.strip().splitlines()[-1]) for o in outs)
+
+    two, one = [], []
+    for _ in range(rounds):
+        two.append(rate([launch(1), launch(1)]))
+        one.append(rate([launch(2)]))
+    return {"2x1": statistics.median(two), "1x2": statistics.median(one)}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="end with one JSON line of figures")
@@ -172,7 +213,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--profile", action="store_true",
                         help="also time each stage of the first model's training step (fused and eager)")
     parser.add_argument("--data", default=None, help="a dataset folder: --profile also times reading batches")
+    parser.add_argument("--runs-at-once", action="store_true",
+                        help="also time 2 training processes on 1 thread each against 1 on 2 threads")
+    parser.add_argument("--rounds", type=int, default=3, help="--runs-at-once: alternated rounds (median)")
+    parser.add_argument("--worker", default=None, help=argparse.SUPPRESS)  # one timed process of --runs-at-once
     args = parser.parse_args(argv)
+    if args.worker:
+        torch.set_num_threads(args.threads)
+        _worker(args.worker, args.batch, args.steps, args.repeats)
+        return 0
     models = [m for m in args.models.split(",") if m]
     if min(args.batch, args.steps, args.repeats, args.threads) < 1 or not models:
         parser.error("--batch, --steps, --repeats and --threads must be >= 1, --models non-empty")
@@ -199,6 +248,12 @@ def main(argv: list[str] | None = None) -> int:
         figures[f"train_step_fused_vs_eager_{name}"] = t["eager"] / t["fused"]
         figures[f"validation_step_fused_vs_eager_{name}"] = t["val_eager"] / t["val_fused"]
     first = "ncp" if "ncp" in models else models[0]
+    if args.runs_at_once:
+        for name in models:
+            r = runs_at_once(name, args.batch, args.steps, args.repeats, args.rounds)
+            figures[f"train_windows_per_s_{name}_2x1"], figures[f"train_windows_per_s_{name}_1x2"] = r["2x1"], r["1x2"]
+            figures[f"train_2x1_vs_1x2_{name}"] = r["2x1"] / r["1x2"]
+        figures["train_2x1_vs_1x2"] = figures[f"train_2x1_vs_1x2_{first}"]
     figures["train_step_fused_vs_eager"] = figures[f"train_step_fused_vs_eager_{first}"]
     figures["validation_step_fused_vs_eager"] = figures[f"validation_step_fused_vs_eager_{first}"]
 
@@ -211,6 +266,11 @@ def main(argv: list[str] | None = None) -> int:
               f"  fused {figures[f'train_windows_per_s_{name}']:8.2f} w/s"
               f"  {figures[f'train_step_fused_vs_eager_{name}']:.2f}x (goal >= 1.8); validation step "
               f"{figures[f'validation_step_fused_vs_eager_{name}']:.2f}x")
+    if args.runs_at_once:
+        for name in models:
+            print(f"  {'two runs at once, ' + name:<44} 1 x 2 threads {figures[f'train_windows_per_s_{name}_1x2']:8.2f} w/s"
+                  f"  2 x 1 thread {figures[f'train_windows_per_s_{name}_2x1']:8.2f} w/s"
+                  f"  {figures[f'train_2x1_vs_1x2_{name}']:.2f}x")
     if args.profile:
         stages = stage_profile(models[0], args.batch, args.steps, args.repeats, args.data)
         print(f"  stages of one {models[0]} training step, median ms (eager head / fused head):")

@@ -176,7 +176,10 @@ def test_paper_cost() -> None:
 
 def test_train_throughput() -> None:
     figures, out = run_script("train_throughput.py", "--batch", "1", "--steps", "4", "--repeats", "1",
-                              "--models", "cnn", "--threads", "1")
+                              "--models", "cnn", "--threads", "1", "--runs-at-once", "--rounds", "1")
+    positive(figures, "train_windows_per_s_cnn_2x1", "train_windows_per_s_cnn_1x2")
+    assert figures["train_2x1_vs_1x2"] == pytest.approx(
+        figures["train_windows_per_s_cnn_2x1"] / figures["train_windows_per_s_cnn_1x2"], rel=1e-3)
     assert (figures["batch"], figures["steps"], figures["threads"]) == (1, 4, 1)
     positive(figures, "head_eager_ms", "head_fused_ms", "train_windows_per_s_cnn", "train_windows_per_s_cnn_eager",
              "validation_step_fused_vs_eager")
