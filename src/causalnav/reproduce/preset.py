@@ -132,8 +132,8 @@ class TrainStage:
     e.g. ``settings = { readout = "keypoints" }``). ``task_seeds`` gives a task its own training
     seeds instead of ``seeds`` (e.g. ``task_seeds = { static = [0, 1] }``: two seeds where the
     claims are judged, ``seeds`` for the other tasks); see :meth:`seeds_for`. ``workers``: runs
-    trained at once, each in its own process with one torch thread (on 2 cores, 2 runs at once
-    train more windows per second than one run on 2 threads: ``benchmarks/train_throughput.py``);
+    trained at once, each in its own process with one torch thread (``python
+    benchmarks/train_throughput.py --runs-at-once`` measures it against one run on two threads);
     ``1`` trains them one after another on torch's default threads. ``augment``: training
     augmentations of every run (``train --augment``); ``["photometric"]`` is an ablation of the
     clear-weather protocol (the data stay clear): compare it with the same preset without it.
