@@ -143,13 +143,14 @@ def test_model_settings_reach_every_run_and_are_checked(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-def test_the_train_stage_builds_every_run_with_the_presets_model_settings(tmp_path: Path) -> None:
+def test_the_train_stage_builds_every_run_with_the_presets_model_settings_and_augmentations(tmp_path: Path) -> None:
     import json
 
     from causalnav.data.synthetic import write_synthetic_dataset
     from causalnav.reproduce.pipeline import LiveView, stage_train
 
-    text = load_preset("smoke").to_toml().replace("settings = {}", 'settings = {readout = "keypoints"}')
+    text = (load_preset("smoke").to_toml().replace("settings = {}", 'settings = {readout = "keypoints"}')
+            .replace("augment = []", 'augment = ["photometric"]'))
     (tmp_path / "p.toml").write_text(text.replace('yaw = ["target", "velocity"]', 'yaw = ["velocity"]')
                                      .replace('models = ["ncp", "cnn"]', 'models = ["cnn"]'))
     plan = Plan.of(load_preset(tmp_path / "p.toml"), tmp_path / "out")
@@ -158,7 +159,8 @@ def test_the_train_stage_builds_every_run_with_the_presets_model_settings(tmp_pa
     stage_train(plan, LiveView(False), devices=1, strategy=None)
     (run,) = plan.runs
     (config,) = run.root.glob("*/cnn/seed0/config.json")  # the synthetic frames' world names the folder
-    assert json.loads(config.read_text())["model"]["readout"] == "keypoints"
+    stored = json.loads(config.read_text())
+    assert stored["model"]["readout"] == "keypoints" and stored["train"]["augment"] == ["photometric"]
 
 
 def test_the_recover_preset_is_the_recipe_that_flies() -> None:

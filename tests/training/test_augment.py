@@ -147,19 +147,3 @@ def test_a_photometric_run_trains_reproducibly_on_unchanged_validation_windows(
     assert summary["finished"]
     assert summary["untrained_val_loss"] == plain_summary["untrained_val_loss"]  # same val windows
     assert json.loads((augmented / "config.json").read_text())["train"]["augment"] == ["photometric"]
-
-
-def test_the_presets_augment_reaches_every_run_of_the_train_stage(tmp_path: Path) -> None:
-    from causalnav.data.synthetic import write_synthetic_dataset
-    from causalnav.reproduce.pipeline import LiveView, Plan, stage_train
-
-    text = load_preset("smoke").to_toml().replace("augment = []", 'augment = ["photometric"]')
-    (tmp_path / "p.toml").write_text(text.replace('yaw = ["target", "velocity"]', 'yaw = ["velocity"]')
-                                     .replace('models = ["ncp", "cnn"]', 'models = ["cnn"]'))
-    plan = Plan.of(load_preset(tmp_path / "p.toml"), tmp_path / "out")
-    (dataset,) = plan.datasets
-    write_synthetic_dataset(dataset.path, episodes=4, length=40, image_size=32)
-    stage_train(plan, LiveView(False), devices=1, strategy=None)
-    (run,) = plan.runs
-    (config,) = run.root.glob("*/cnn/seed0/config.json")
-    assert json.loads(config.read_text())["train"]["augment"] == ["photometric"]

@@ -315,12 +315,6 @@ def stage_train(plan: Plan, view: LiveView, devices: int, strategy: str | None) 
     view.done("train")
 
 
-def _train_one(config: Any) -> None:
-    from causalnav.training import train
-
-    train(config)
-
-
 def _train_in_processes(pending: list[tuple[Any, int]], workers: int, advance: Callable[[int], None]) -> None:
     """Train ``pending`` (config, epochs left) on ``workers`` spawned processes, in plan order;
     each run's epochs count when it finishes. The first failure stops the stage with its error
@@ -328,8 +322,10 @@ def _train_in_processes(pending: list[tuple[Any, int]], workers: int, advance: C
     import multiprocessing
     from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
 
+    from causalnav.training import train
+
     with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-        futures = {pool.submit(_train_one, config): left for config, left in pending}
+        futures = {pool.submit(train, config): left for config, left in pending}
         remaining = set(futures)
         while remaining:
             done, remaining = wait(remaining, return_when=FIRST_EXCEPTION)

@@ -44,10 +44,10 @@ def _positive(owner: str, name: str, value: Any, zero: bool = False) -> int:
     return value
 
 
-def _seed_list(name: str, value: Any) -> tuple[int, ...]:
-    if not isinstance(value, list | tuple) or not value:
-        raise ConfigError(f"[train] {name} = {value!r} must be a non-empty list of integers")
-    return tuple(_positive("train", name, s, zero=True) for s in value)
+def _seed_list(name: str, value: Any, owner: str = "train", empty: bool = False) -> tuple[int, ...]:
+    if not isinstance(value, list | tuple) or not (value or empty):
+        raise ConfigError(f"[{owner}] {name} = {value!r} must be a {'' if empty else 'non-empty '}list of integers")
+    return tuple(_positive(owner, name, s, zero=True) for s in value)
 
 
 def _per_task(owner: str, name: str, value: Any, tasks: tuple[str, ...] | None,
@@ -157,7 +157,7 @@ class TrainStage:
     def __post_init__(self) -> None:
         from causalnav.data.windows import check_label_kind
         from causalnav.models import MODEL_NAMES
-        from causalnav.training.config import AUGMENTATIONS
+        from causalnav.training.config import check_augment
 
         check_label_kind(self.label)
         if not isinstance(self.settings, dict):
@@ -168,15 +168,9 @@ class TrainStage:
         for model in self.models:
             if model not in MODEL_NAMES:
                 raise ConfigError(f"[train] models: unknown model {model!r}; known: {', '.join(MODEL_NAMES)}")
-        object.__setattr__(self, "augment", _strings("train", "augment", self.augment))
-        for name in self.augment:
-            if name not in AUGMENTATIONS or self.augment.count(name) > 1:
-                raise ConfigError(f"[train] augment = {list(self.augment)!r}: give each of "
-                                  f"{', '.join(AUGMENTATIONS)} at most once")
-        seeds = self.seeds
-        if not isinstance(seeds, list | tuple) or not seeds:
-            raise ConfigError(f"[train] seeds = {seeds!r} must be a non-empty list of integers")
-        object.__setattr__(self, "seeds", tuple(_positive("train", "seeds", s, zero=True) for s in seeds))
+        object.__setattr__(self, "augment", check_augment(_strings("train", "augment", self.augment),
+                                                          "[train] augment = "))
+        object.__setattr__(self, "seeds", _seed_list("seeds", self.seeds))
         object.__setattr__(self, "task_seeds", _per_task("train", "task_seeds", self.task_seeds, None, _seed_list))
         for name in ("epochs", "window", "stride", "batch_size", "workers"):
             _positive("train", name, getattr(self, name))
@@ -224,10 +218,7 @@ class EvaluateStage:
         for i in self.interventions:
             if i not in INTERVENTIONS:
                 raise ConfigError(f"[evaluate] interventions: {i!r} is not one of {', '.join(INTERVENTIONS)}")
-        if not isinstance(self.ood_seeds, list | tuple):
-            raise ConfigError(f"[evaluate] ood_seeds = {self.ood_seeds!r} must be a list of training seeds, e.g. [0]")
-        object.__setattr__(self, "ood_seeds", tuple(_positive("evaluate", "ood_seeds", s, zero=True)
-                                                    for s in self.ood_seeds))
+        object.__setattr__(self, "ood_seeds", _seed_list("ood_seeds", self.ood_seeds, "evaluate", empty=True))
         _positive("evaluate", "trials", self.trials)
         _positive("evaluate", "workers", self.workers)
         _positive("evaluate", "video", self.video, zero=True)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -46,6 +46,15 @@ def _check_int(name: str, value: object, low: int, high: int | None = None, hint
 def _check_optional_int(name: str, value: object, low: int) -> None:
     if value is not None:
         _check_int(name, value, low, hint=" (or None for no limit)")
+
+
+def check_augment(augment: Sequence[str], what: str = "augment=") -> tuple[str, ...]:
+    """``augment`` as a tuple if each name is one of :data:`AUGMENTATIONS`, at most once; else
+    ``ConfigError`` (``what`` names the setting: ``"augment="``, ``"[train] augment = "``)."""
+    names = tuple(augment)
+    if any(a not in AUGMENTATIONS for a in names) or len(set(names)) != len(names):
+        raise ConfigError(f"{what}{list(names)!r}: give each of {', '.join(AUGMENTATIONS)} at most once")
+    return names
 
 
 @dataclass(frozen=True)
@@ -143,11 +152,7 @@ class TrainConfig:
         object.__setattr__(self, "extra_data", tuple(str(p) for p in self.extra_data))
         if self.init_from is not None:
             object.__setattr__(self, "init_from", str(self.init_from))
-        object.__setattr__(self, "augment", tuple(self.augment))
-        unknown = [a for a in self.augment if a not in AUGMENTATIONS]
-        if unknown or len(set(self.augment)) != len(self.augment):
-            raise ConfigError(f"augment={list(self.augment)!r}: give each of {', '.join(AUGMENTATIONS)} "
-                              "at most once")
+        object.__setattr__(self, "augment", check_augment(self.augment))
         from causalnav.data.windows import check_label_kind
 
         check_label_kind(self.label)
