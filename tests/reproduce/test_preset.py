@@ -59,6 +59,20 @@ def test_out_of_another_preset_is_refused(tmp_path: Path) -> None:
         check_out(tmp_path / "other", smoke)
 
 
+def test_a_preset_whose_description_was_reworded_continues_its_folder(tmp_path: Path) -> None:
+    """The description is prose (sizes and times, edited as they are measured): a folder started
+    under the old wording continues, and its preset.toml then holds today's; any other change is
+    another preset."""
+    from dataclasses import replace
+
+    smoke = load_preset("smoke")
+    check_out(tmp_path / "r", replace(smoke, description="about 3 h (estimated)"))
+    check_out(tmp_path / "r", smoke)
+    assert (tmp_path / "r" / "preset.toml").read_text() == smoke.to_toml()
+    with pytest.raises(ConfigError, match="another preset"):
+        check_out(tmp_path / "r", replace(smoke, seed=smoke.seed + 1))
+
+
 def test_plan_pairs_runs_with_the_cells_of_their_task(tmp_path: Path) -> None:
     plan = Plan.of(load_preset("smoke"), tmp_path)
     assert len(plan.datasets) == 2 and len(plan.runs) == 4  # 2 yaw rules x 2 models x 1 seed

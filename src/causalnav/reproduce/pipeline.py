@@ -26,7 +26,7 @@ import time
 import warnings
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -194,9 +194,11 @@ def check_out(out: Path, preset: Preset) -> None:
     stored = out / PRESET_FILE
     text = preset.to_toml()
     if stored.is_file():
-        # compared as presets, so that keys added since (at their defaults) still match
+        # compared as presets, so that keys added since (at their defaults) still match; the
+        # description is prose (its sizes and time, edited as they are measured), not the experiment
         try:
-            same = preset_from_dict(tomllib.loads(stored.read_text()), str(stored)) == preset
+            same = replace(preset_from_dict(tomllib.loads(stored.read_text()), str(stored)),
+                           description=preset.description) == preset
         except (ConfigError, tomllib.TOMLDecodeError):
             same = False
         if not same:
@@ -204,6 +206,8 @@ def check_out(out: Path, preset: Preset) -> None:
                 f"{out} holds the results of another preset (its {PRESET_FILE} differs from preset "
                 f"{preset.name!r}); continue them with `causalnav reproduce --preset {stored} --out {out}`, "
                 "or start anew in another --out folder")
+        if stored.read_text() != text:
+            stored.write_text(text)  # the same experiment: the folder records today's wording
         return
     if out.exists() and any(p.name != PRESET_FILE for p in out.iterdir()):
         raise ConfigError(f"{out} is not empty and holds no {PRESET_FILE}: choose a new or empty --out")
