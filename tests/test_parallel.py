@@ -38,3 +38,14 @@ def test_a_worker_runs_torch_and_mesa_on_one_thread(monkeypatch: pytest.MonkeyPa
     with worker_pool(2):
         values = list(run_jobs(os.getenv, names, workers=2))
     assert sorted(values) == ["1", "1", "3"]
+
+
+def _niceness(_job: int) -> int:
+    return os.nice(0)
+
+
+@pytest.mark.slow
+def test_a_local_ray_instance_runs_its_workers_at_our_priority(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Ray's default (nice 15) starves its workers whenever anything else uses the cores."""
+    monkeypatch.delenv("RAY_worker_niceness", raising=False)
+    assert set(run_jobs(_niceness, [0, 1], workers=2, ray_address="local")) == {os.nice(0)}

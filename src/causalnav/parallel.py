@@ -15,6 +15,7 @@ same processes (a pipeline stage that evaluates cell after cell starts its worke
 from __future__ import annotations
 
 import multiprocessing
+import os
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from contextlib import contextmanager
@@ -114,6 +115,11 @@ def _run_ray(fn: Callable[[J], R], jobs: Sequence[J], address: str, workers: int
                               "log_to_driver": False}
     if address == "local":
         kwargs["num_cpus"] = workers
+        # Ray starts its workers at nice 15; on a machine that is busy with anything else (another
+        # job, the test suite) they then get a few percent of a core: the first trial on a local
+        # instance took 74 s instead of 7 (2026-12-22, 2 cores busy with a training run). The local
+        # instance's workers run at this process's priority, as --workers' processes do.
+        os.environ.setdefault("RAY_worker_niceness", str(os.nice(0)))
     try:
         ray.init(address=address, **kwargs)
     except ConnectionError as err:
