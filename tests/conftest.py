@@ -35,6 +35,7 @@ MAX_WORKERS = 4
 #: Keys are ``<where the fixture is defined>::<its name>``: the test file, or for a conftest.py
 #: fixture the conftest's folder.
 HEAVY_FIXTURES = {
+    "tests::table4_tiny": "table4-tiny",  # a three-task preset: minutes, and the ablation scripts on it
     "tests/reproduce/test_smoke.py::smoke": "smoke",  # the smoke preset: minutes
     "tests/evaluation/test_evaluate.py::baselines": "eval-baselines",  # 28 closed-loop trials, 2 workers
     "tests::collected_static_forest": "collected",  # collection on the simulator
@@ -45,7 +46,6 @@ HEAVY_FIXTURES = {
     "tests/training/test_honest_table.py::runs": "honest-table",  # 3 trainings
     "tests/expert/test_pilot.py::static_run": "expert-static",  # an expert flight
     "tests/training/test_train.py::straight_run": "train-straight",  # a 2-epoch training
-    "tests/reproduce/test_table4_tiny.py::tiny": "table4-tiny",  # a three-task preset: minutes
     "tests/evaluation/test_ood.py::ood_evals": "ood",  # two trainings, every OOD cell flown
     "tests/evaluation/test_task_measures.py::flown": "task-measures",  # chase, hiking, occlusion flights
     "tests/data/test_target_labels_by_task.py::collections": "labels-by-task",  # four collections
@@ -140,6 +140,18 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
         items.sort(key=order)
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _two_worker_processes_for_the_session() -> Iterator[None]:
+    """Every ``workers=2`` job of the session (collections, flights, a preset's stages) runs on
+    one pool of 2 processes, started when first used (:func:`causalnav.parallel.worker_pool`):
+    a worker's start costs about 5 s of CPU (its imports, then its first world), paid once per
+    xdist worker instead of at every call. Tests of fresh pools set up their own."""
+    from causalnav.parallel import worker_pool
+
+    with worker_pool(2):
+        yield
+
+
 @pytest.fixture(autouse=True)
 def _no_ray_left_running() -> Iterator[None]:
     """A test that starts Ray (``ray_address="local"``) shuts it down when it ends, so no idle
@@ -173,3 +185,35 @@ def collected_static_forest(tmp_path_factory: pytest.TempPathFactory) -> Iterato
     after = _digests(path)
     changed = sorted(k for k in set(before) | set(after) if before.get(k) != after.get(k))
     assert not changed, f"a test changed the shared dataset {path}: {changed[:10]} (copy it first)"
+
+
+#: table4 at tiny sizes: every task (static at 5 episodes, the others at 4), two families, one
+#: epoch, one trial per cell (the ten cells and the out-of-distribution set).
+TABLE4_TINY = {"episodes = 300": "episodes = 4", "task_episodes = { chase = 100, hiking = 60 }": "task_episodes = { static = 5 }",
+               "image_size = 64": "image_size = 32", 'models = ["ncp", "lstm", "odernn", "ctgru", "cnn"]': 'models = ["ncp", "cnn"]',
+               "epochs = 4": "epochs = 1", "window = 64": "window = 16", "stride = 16": "stride = 8", "trials = 30": "trials = 1",
+               "frames = 6": "frames = 1", "attention_frames = 100": "attention_frames = 4",
+               'weathers = ["clear", "fog"]': 'weathers = ["clear"]'}
+
+
+@pytest.fixture(scope="session")
+def table4_tiny(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
+    """The table4 preset's results folder at :data:`TABLE4_TINY` sizes (every stage run for real).
+    Shared by the preset's tests and the ablation scripts' tests, so read-only: a test that
+    changes it must copy it first (checked when the session ends)."""
+    from importlib import resources
+
+    from causalnav.reproduce import load_preset, reproduce
+
+    text = resources.files("causalnav.reproduce").joinpath("presets/table4.toml").read_text()
+    for old, new in TABLE4_TINY.items():
+        assert old in text, old
+        text = text.replace(old, new)
+    root = tmp_path_factory.mktemp("table4")
+    (root / "tiny.toml").write_text(text.replace('name = "table4"', 'name = "table4-tiny"'))
+    out = reproduce(load_preset(root / "tiny.toml"), root / "results", progress=False).out
+    before = _digests(out)
+    yield out
+    after = _digests(out)
+    changed = sorted(k for k in set(before) | set(after) if before.get(k) != after.get(k))
+    assert not changed, f"a test changed the shared table4 results {out}: {changed[:10]} (copy it first)"

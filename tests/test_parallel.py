@@ -12,7 +12,10 @@ from causalnav.parallel import run_jobs, worker_pool
 SELF = ["/proc/self"] * 8  # os.readlink("/proc/self") is the pid of the process that runs it
 
 
-def test_within_a_worker_pool_every_call_runs_on_the_same_processes() -> None:
+def test_within_a_worker_pool_every_call_runs_on_the_same_processes(monkeypatch: pytest.MonkeyPatch) -> None:
+    import causalnav.parallel
+
+    monkeypatch.setattr(causalnav.parallel, "_POOL", [])  # outside the suite's own pool (conftest.py)
     with worker_pool(2):
         first = set(run_jobs(os.readlink, SELF, workers=2))
         second = set(run_jobs(os.readlink, SELF, workers=2))
@@ -21,6 +24,12 @@ def test_within_a_worker_pool_every_call_runs_on_the_same_processes() -> None:
     assert alone == {str(os.getpid())}
     fresh = set(run_jobs(os.readlink, SELF, workers=2))  # after the block: new processes
     assert not fresh & (first | second)
+    with worker_pool(2):
+        outer = set(run_jobs(os.readlink, SELF, workers=2))
+        with worker_pool(2):  # nested, the same count: the outer pool serves
+            inner = set(run_jobs(os.readlink, SELF, workers=2))
+        after = set(run_jobs(os.readlink, SELF, workers=2))  # the outer pool is still open
+    assert len(outer | inner | after) <= 2
 
 
 def test_a_worker_pool_takes_a_valid_worker_count() -> None:
@@ -31,6 +40,9 @@ def test_a_worker_pool_takes_a_valid_worker_count() -> None:
 def test_a_worker_runs_torch_and_mesa_on_one_thread(monkeypatch: pytest.MonkeyPatch) -> None:
     """Unless the user set them, a worker process caps Mesa's rasteriser and torch's OpenMP/MKL
     pools at one thread each: the workers already take a core each."""
+    import causalnav.parallel
+
+    monkeypatch.setattr(causalnav.parallel, "_POOL", [])  # new processes, which see this environment
     names = ["LP_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"]
     for name in names:
         monkeypatch.delenv(name, raising=False)

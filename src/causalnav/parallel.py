@@ -60,9 +60,11 @@ def run_jobs(fn: Callable[[J], R], jobs: Sequence[J], workers: int = 1,
 @contextmanager
 def worker_pool(workers: int) -> Iterator[None]:
     """Within the block, :func:`run_jobs` with ``workers`` processes reuses one pool of them
-    (started on entry, shut down on exit); other worker counts and Ray are not affected."""
+    (started on entry, shut down on exit); other worker counts and Ray are not affected. Within a
+    block of the same count, the outer block's pool serves (a stage inside a longer job starts
+    no processes of its own)."""
     workers = check_workers(workers)
-    if workers == 1:
+    if workers == 1 or (_POOL and _POOL[-1][0] == workers):
         yield
         return
     with _new_pool(workers) as pool:

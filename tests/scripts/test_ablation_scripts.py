@@ -1,5 +1,6 @@
-"""scripts/ablation_avoid.sh and scripts/ablation_augment.sh end to end at tiny sizes, on one tiny
-table4 results folder (its static dataset also feeds the avoid script): every row's records are
+"""scripts/ablation_avoid.sh and scripts/ablation_augment.sh end to end at tiny sizes, on the suite's
+tiny table4 results folder (tests/conftest.py::table4_tiny; its static dataset, copied, also feeds
+the avoid script): every row's records are
 there with the trials asked, on the same starts, and a rerun trains and flies nothing."""
 
 from __future__ import annotations
@@ -12,18 +13,10 @@ from pathlib import Path
 
 import pytest
 
-pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("ablation-scripts")]  # minutes of CPU
+pytestmark = pytest.mark.slow  # minutes of CPU
 
 ROOT = Path(__file__).resolve().parents[2]
 KEY = "cnn-seed0-static-forest"
-#: table4 cut to its static task, the CNN, one cell (static-clear, 1 trial) and no OOD set
-TINY = {"episodes = 300": "episodes = 4", "task_episodes = { chase = 100, hiking = 60 }": "task_episodes = { static = 4 }",
-        'tasks = ["static", "chase", "hiking"]': 'tasks = ["static"]', "image_size = 64": "image_size = 32",
-        'models = ["ncp", "lstm", "odernn", "ctgru", "cnn"]': 'models = ["cnn"]',
-        "task_seeds = { static = [0, 1] }": "task_seeds = { static = [0] }", "epochs = 4": "epochs = 1",
-        "window = 64": "window = 16", "stride = 16": "stride = 8", "trials = 30": "trials = 1",
-        'cells = ["table4"]': 'cells = ["static-clear"]', 'ood = ["ood"]': "ood = []", "frames = 6": "frames = 1",
-        "attention_frames = 100": "attention_frames = 4", 'weathers = ["clear", "fog"]': 'weathers = ["clear"]'}
 SIZES = {"TRIALS": "1", "MODELS": "cnn", "EPOCHS": "1", "WINDOW": "16", "STRIDE": "8",
          "DAGGER_EPISODES": "1", "DAGGER_EPOCHS": "1", "WORKERS": "1"}
 
@@ -51,24 +44,9 @@ def _rerun(name: str, out: Path, *args: Path, **env: str) -> list[str]:
     return (out / "times.log").read_text().splitlines()[before:]
 
 
-@pytest.fixture(scope="module")
-def results(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from importlib import resources
-
-    from causalnav.reproduce import load_preset, reproduce
-
-    text = resources.files("causalnav.reproduce").joinpath("presets/table4.toml").read_text()
-    for old, new in TINY.items():
-        assert old in text, old
-        text = text.replace(old, new)
-    root = tmp_path_factory.mktemp("table4")
-    (root / "tiny.toml").write_text(text.replace('name = "table4"', 'name = "table4-tiny"'))
-    return reproduce(load_preset(root / "tiny.toml"), root / "results", progress=False).out
-
-
-def test_avoid_rows_fly_the_same_starts_and_resume(results: Path, tmp_path: Path) -> None:
+def test_avoid_rows_fly_the_same_starts_and_resume(table4_tiny: Path, tmp_path: Path) -> None:
     data = tmp_path / "data"
-    shutil.copytree(results / "data" / "static-forest-yaw-velocity", data)  # relabelled in place
+    shutil.copytree(table4_tiny / "data" / "static-forest-yaw-velocity", data)  # relabelled in place
     out = tmp_path / "avoid"
     printed = _script("ablation_avoid.sh", out, data)
     cells = ("static-clear", "static-detour-clear")
@@ -95,11 +73,11 @@ def test_avoid_rows_fly_the_same_starts_and_resume(results: Path, tmp_path: Path
     assert not [line for line in again if "causalnav train" in line or "causalnav dagger" in line], again
 
 
-def test_augmented_rows_copy_settings_reuse_table4_cells_and_resume(results: Path, tmp_path: Path) -> None:
+def test_augmented_rows_copy_settings_reuse_table4_cells_and_resume(table4_tiny: Path, tmp_path: Path) -> None:
     out = tmp_path / "augment"
-    cells = "static-clear static-fog"
-    printed = _script("ablation_augment.sh", out, results, CELLS=cells)
-    plain = results / "runs" / "yaw-velocity" / "static-forest" / "cnn" / "seed0"
+    cells = "static-clear static-detour-clear"  # one table4 flew, one it did not
+    printed = _script("ablation_augment.sh", out, table4_tiny, CELLS=cells)
+    plain = table4_tiny / "runs" / "yaw-velocity" / "static-forest" / "cnn" / "seed0"
     aug = out / "runs-augmented" / "static-forest" / "cnn" / "seed0"
     a, p = (json.loads((r / "config.json").read_text()) for r in (aug, plain))
     assert a["train"]["augment"] == ["photometric"] and p["train"]["augment"] == []
@@ -113,10 +91,10 @@ def test_augmented_rows_copy_settings_reuse_table4_cells_and_resume(results: Pat
                     continue  # the baselines' clear flights stand for every weather (they do not look)
                 records = _records(out / f"eval-{row}" / pilot / protocol / "forest" / cell)
                 assert [r["trial"] for r in records] == [0] and records[0]["seed"] == 0
-    # table4 flew static-clear at the same seed and trials: copied; static-fog it did not fly
-    table4 = results / "evals" / KEY / "free" / "forest" / "static-clear"
+    # table4 flew static-clear at the same seed and trials: copied; static-detour-clear it did not fly
+    table4 = table4_tiny / "evals" / KEY / "free" / "forest" / "static-clear"
     assert _records(out / "eval-plain" / KEY / "free" / "forest" / "static-clear") == _records(table4)
-    assert f"reused {table4}" in printed and f"flying {KEY} static-fog: not flown" in printed
+    assert f"reused {table4}" in printed and f"flying {KEY} static-detour-clear: not flown" in printed
     assert "- cnn: pooled" in printed
-    again = _rerun("ablation_augment.sh", out, results, CELLS=cells)
+    again = _rerun("ablation_augment.sh", out, table4_tiny, CELLS=cells)
     assert not [line for line in again if "causalnav train" in line], again
