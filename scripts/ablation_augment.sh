@@ -96,33 +96,6 @@ for row in plain augmented; do
   causalnav table closed-loop "$OUT/eval-$row" --paired 2>&1 | sed '/^wrote /,$d'
 done
 # the two rows on the same starts (augmented minus plain), and why the flights failed
-python - "$OUT" "$MODELS" <<'EOF'
-import sys
-from collections import Counter
-from pathlib import Path
-
-from causalnav.evaluation.paired import Pooled, compare_cell
-from causalnav.evaluation.table import build_closed_loop_table
-
-out, models = Path(sys.argv[1]), sys.argv[2].split()
-tables = {row: build_closed_loop_table(out / f"eval-{row}") for row in ("plain", "augmented")}
-print("\n## Failures per row (records' reason)\n")
-print("| Row | Pilot | Cell | n | Reasons |\n|---|---|---|---|---|")
-for row, table in tables.items():
-    for (protocol, world, cell, pilot), entry in sorted(table.entries.items()):
-        if row == "augmented" and pilot not in models:
-            continue  # the baselines: the same flights in both rows
-        reasons = Counter(str(r.get("reason")) for r in entry.records)
-        print(f"| {row} | {pilot} | {cell} | {entry.n} | {', '.join(f'{k} {v}' for k, v in sorted(reasons.items()))} |")
-print("\n## Augmented minus plain, paired on the same starts (points)\n")
-for m in models:
-    cells = []
-    for (protocol, world, cell, pilot), ea in sorted(tables["augmented"].entries.items()):
-        eb = tables["plain"].entries.get((protocol, world, cell, pilot))
-        if pilot == m and eb is not None:
-            cells.append(compare_cell(f"{protocol}/{world}/{cell}", f"{m} augmented", ea.records, f"{m} plain", eb.records))
-    if cells:
-        print(f"- {m}: {Pooled(f'{m} augmented', f'{m} plain', tuple(cells)).text()}")
-        for c in cells:
-            print(f"  - {c.where}: {c.text()}")
-EOF
+mods=(); for m in $MODELS; do mods+=(--model "$m"); done
+causalnav table rows plain="$OUT/eval-plain" augmented="$OUT/eval-augmented" "${mods[@]}" --out "$OUT/rows.md" \
+  | sed '/^wrote /d'

@@ -84,35 +84,6 @@ for row in target avoid avoid-dagger; do
   causalnav table closed-loop "$OUT/eval-$row" --paired 2>&1 | sed '/^wrote /,$d' 
 done
 # the rows against each other on the same starts, and why the flights failed (not in the table)
-python - "$OUT" "$MODELS" <<'EOF'
-import sys
-from collections import Counter
-from pathlib import Path
-
-from causalnav.evaluation.paired import Pooled, compare_cell
-from causalnav.evaluation.table import build_closed_loop_table
-
-out, models = Path(sys.argv[1]), sys.argv[2].split()
-rows = {"target": "eval-target", "avoid": "eval-avoid", "avoid+dagger": "eval-avoid-dagger"}
-tables = {row: build_closed_loop_table(out / folder) for row, folder in rows.items()}
-print("\n## Failures per row (records' reason; success counts)\n")
-print("| Row | Pilot | Cell | n | Reasons |\n|---|---|---|---|---|")
-for row, table in tables.items():
-    for (protocol, world, cell, pilot), entry in sorted(table.entries.items()):
-        if row != "target" and pilot not in models:
-            continue  # the baselines are the same copies in every row
-        reasons = Counter(str(r.get("reason")) for r in entry.records)
-        print(f"| {row} | {pilot} | {cell} | {entry.n} | {', '.join(f'{k} {v}' for k, v in sorted(reasons.items()))} |")
-print("\n## Rows paired on the same starts (first row minus second, points)\n")
-for a, b in (("avoid", "target"), ("avoid+dagger", "avoid"), ("avoid+dagger", "target")):
-    for m in models:
-        cells = []
-        for (protocol, world, cell, pilot), ea in sorted(tables[a].entries.items()):
-            eb = tables[b].entries.get((protocol, world, cell, pilot))
-            if pilot == m and eb is not None:
-                cells.append(compare_cell(f"{protocol}/{world}/{cell}", f"{m} {a}", ea.records, f"{m} {b}", eb.records))
-        if cells:
-            print(f"- {m} {a} - {b}: {Pooled(f'{m} {a}', f'{m} {b}', tuple(cells)).text()}")
-            for c in cells:
-                print(f"  - {c.where}: {c.text()}")
-EOF
+mods=(); for m in $MODELS; do mods+=(--model "$m"); done
+causalnav table rows target="$OUT/eval-target" avoid="$OUT/eval-avoid" avoid+dagger="$OUT/eval-avoid-dagger" \
+  "${mods[@]}" --out "$OUT/rows.md" | sed '/^wrote /d'

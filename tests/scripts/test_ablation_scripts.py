@@ -95,6 +95,6 @@ def test_augmented_rows_copy_settings_reuse_table4_cells_and_resume(table4_tiny:
     table4 = table4_tiny / "evals" / KEY / "free" / "forest" / "static-clear"
     assert _records(out / "eval-plain" / KEY / "free" / "forest" / "static-clear") == _records(table4)
     assert f"reused {table4}" in printed and f"flying {KEY} static-detour-clear: not flown" in printed
-    assert "- cnn: pooled" in printed
+    assert "- cnn augmented - plain: pooled" in printed and (out / "rows.md").is_file()
     again = _rerun("ablation_augment.sh", out, table4_tiny, CELLS=cells)
     assert not [line for line in again if "causalnav train" in line], again

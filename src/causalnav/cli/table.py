@@ -95,6 +95,27 @@ def ood_command(
     console.print(f"wrote {md} and {csv}")
 
 
+@table_app.command("rows")
+def rows_command(
+    rows: Annotated[list[str], typer.Argument(help="The ablation's rows in order, each NAME=EVALS (an evaluation "
+                                              "folder of causalnav evaluate), e.g. target=abl/eval-target avoid=abl/eval-avoid.")],
+    model: Annotated[list[str] | None, typer.Option("--model", "-m", help="A model family to compare (repeatable; "
+                                                   "default: every non-baseline pilot the rows flew).")] = None,
+    out: Annotated[Path | None, typer.Option("--out", "-o", help="Also write the tables to this Markdown file.")] = None,
+) -> None:
+    """Ablation rows flown on the same starts: why each row's flights failed (collisions,
+    timeouts), and each row's models paired against the row before it and the first row, per
+    cell and pooled (Newcombe's paired interval, McNemar, CMH)."""
+    from causalnav.evaluation.rows import build_rows, parse_rows
+
+    text = build_rows(parse_rows(rows), model or ()).markdown()
+    typer.echo(text)
+    if out is not None:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(text)
+        typer.echo(f"wrote {out}")
+
+
 def register(app: typer.Typer) -> None:
     """Add this module's commands to the top-level app."""
     app.add_typer(table_app, name="table")
