@@ -67,7 +67,9 @@ def test_tables_have_the_expected_rows_and_columns(smoke: Result) -> None:
                     "## What the networks look at", "### Attention on the target", "### Causal coefficients"):
         assert heading in text, heading
     assert "Best constant" in text or "best constant" in text
-    assert "(48%)" in text  # the paper's static-clear NCP number beside ours
+    glance = text.split("## At a glance", 1)[1].split("\n## ", 1)[0]  # the first screen
+    assert "Side by side with the paper's Table 4" in glance and "(48%)" in glance  # the paper's NCP number beside ours
+    assert "supports" in glance or "cannot tell apart" in glance or "contradicts" in glance
     for verdict in ("supports", "contradicts", "cannot tell apart", "no data"):
         if verdict in text:
             break
