@@ -116,20 +116,21 @@ def verdict_table(found: list[Finding]) -> str:
 
 
 def glance(report: Report, found: list[Finding], closed: Any) -> None:
-    """The report's first screen: every claim's verdict with a one-line reason, the closed-loop
-    table in the paper's Table 4 layout beside the paper's numbers, and the chart of success per
-    model per cell beside the baselines (the evidence follows further down); ``closed``:
-    :func:`closed_loop_table`."""
+    """The report's first screen: every claim's verdict with a one-line reason and the chart of
+    success per model per cell beside the baselines; right below it, the closed-loop table in
+    the paper's Table 4 layout beside the paper's numbers (the evidence follows further down);
+    ``closed``: :func:`closed_loop_table`."""
     verdicts = verdict_table(found)
     # in a div of its own so its lines wrap to the page's width (the other tables scroll)
     report.add("## At a glance\n\n" + (f'<div class="verdicts" markdown="1">\n\n{verdicts}\n\n</div>'
                                         if found else "Nothing was measured yet."))
     if closed is not None:
-        report.add("### Side by side with the paper's Table 4\n\n"
-                   + demote(body(closed.paper_markdown()), 2, context="paper layout"))
         path = closed.figure(report.figures / CLOSED_LOOP_FIGURE)
         report.figure(path, "closed-loop success per cell with 95% Wilson intervals, every model beside "
-                      "the baselines (hatched); the tables are in the closed-loop section", css_class="glance")
+                      "the baselines (hatched); the table follows, every cell flown is in the closed-loop "
+                      "section", css_class="glance")
+        report.add("### Side by side with the paper's Table 4\n\n"
+                   + demote(body(closed.paper_markdown()), 2, context="paper layout"))
 
 
 def closed_loop(report: Report, results: Path, table: Any) -> None:
