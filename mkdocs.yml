@@ -62,6 +62,7 @@ nav:
   - Results:
       - results/index.md
       - Smoke preset: results/smoke.md
+      - Table 4 by sight: results/table4.md
       - Table 4, static half: results/table4-static.md
       - Results history: history.md
       - Ablation history: ablation.md
