@@ -23,6 +23,7 @@ for _var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "LP_N
 
 import sys  # noqa: E402
 from collections.abc import Iterator  # noqa: E402
+from contextlib import contextmanager  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import pytest  # noqa: E402
@@ -170,6 +171,17 @@ def _digests(root: Path) -> dict[str, str]:
             for p in sorted(root.rglob("*")) if p.is_file()}
 
 
+@contextmanager
+def _read_only(root: Path, what: str) -> Iterator[None]:
+    """Fail when the block ends with any file under ``root`` changed, added or removed (``what``
+    names the shared fixture in the message)."""
+    before = _digests(root)
+    yield
+    after = _digests(root)
+    changed = sorted(k for k in set(before) | set(after) if before.get(k) != after.get(k))
+    assert not changed, f"a test changed the shared {what} {root}: {changed[:10]} (copy it first)"
+
+
 @pytest.fixture(scope="session")
 def collected_static_forest(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
     """2 expert episodes collected on the simulator (static task, forest, seed 3, 32 px, clear, 1
@@ -180,11 +192,8 @@ def collected_static_forest(tmp_path_factory: pytest.TempPathFactory) -> Iterato
     out = tmp_path_factory.mktemp("collected") / "static-forest"
     path = collect(CollectConfig(task="static", world="forest", episodes=2, seed=3, image_size=32,
                                  weather="clear", out=out, workers=1, progress=False))
-    before = _digests(path)
-    yield path
-    after = _digests(path)
-    changed = sorted(k for k in set(before) | set(after) if before.get(k) != after.get(k))
-    assert not changed, f"a test changed the shared dataset {path}: {changed[:10]} (copy it first)"
+    with _read_only(path, "dataset"):
+        yield path
 
 
 #: table4 at tiny sizes: every task (static at 5 episodes, the others at 4), two families, one
@@ -212,8 +221,5 @@ def table4_tiny(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
     root = tmp_path_factory.mktemp("table4")
     (root / "tiny.toml").write_text(text.replace('name = "table4"', 'name = "table4-tiny"'))
     out = reproduce(load_preset(root / "tiny.toml"), root / "results", progress=False).out
-    before = _digests(out)
-    yield out
-    after = _digests(out)
-    changed = sorted(k for k in set(before) | set(after) if before.get(k) != after.get(k))
-    assert not changed, f"a test changed the shared table4 results {out}: {changed[:10]} (copy it first)"
+    with _read_only(out, "table4 results"):
+        yield out

@@ -143,7 +143,7 @@ def closed_loop(report: Report, results: Path, table: Any) -> None:
     if table is None:
         report.add("No closed-loop evaluation was found.")
         return
-    report.add("The paper's layout of these flights is on the first screen (At a glance).")
+    report.add("The paper's layout of these flights is at the top, under At a glance.")
     report.add("### Every cell flown\n\n" + demote(body(table.markdown()), 2, context="every cell flown"))
     videos = sorted((results / "evals").rglob("videos/*.mp4"))
     if videos:

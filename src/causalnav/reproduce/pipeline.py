@@ -194,10 +194,11 @@ def check_out(out: Path, preset: Preset) -> None:
     stored = out / PRESET_FILE
     text = preset.to_toml()
     if stored.is_file():
+        written = stored.read_text()
         # compared as presets, so that keys added since (at their defaults) still match; the
         # description is prose (its sizes and time, edited as they are measured), not the experiment
         try:
-            same = replace(preset_from_dict(tomllib.loads(stored.read_text()), str(stored)),
+            same = replace(preset_from_dict(tomllib.loads(written), str(stored)),
                            description=preset.description) == preset
         except (ConfigError, tomllib.TOMLDecodeError):
             same = False
@@ -206,7 +207,7 @@ def check_out(out: Path, preset: Preset) -> None:
                 f"{out} holds the results of another preset (its {PRESET_FILE} differs from preset "
                 f"{preset.name!r}); continue them with `causalnav reproduce --preset {stored} --out {out}`, "
                 "or start anew in another --out folder")
-        if stored.read_text() != text:
+        if written != text:
             stored.write_text(text)  # the same experiment: the folder records today's wording
         return
     if out.exists() and any(p.name != PRESET_FILE for p in out.iterdir()):
