@@ -229,3 +229,32 @@ def test_second_write_of_a_slot_keeps_the_first_copy(tmp_path: Path) -> None:
     with pytest.raises(DataError, match="holds a different episode"):
         write_episode_group(root, 0, other, seed=99, attempt=0, split="train")
     np.testing.assert_array_equal(open_dataset(root).read_episode(0)["image"], before["image"])
+
+
+
+def test_a_write_survives_another_writer_removing_partial(tmp_path: Path, monkeypatch) -> None:
+    # the race of two collection workers: this one's mkdir of .partial/ finds it present, the
+    # other removes it (its own write done, .partial/ empty) before this one checks it, and
+    # Path.mkdir(exist_ok=True) raises FileExistsError; the write must retry, not fail
+    import pathlib
+
+    from causalnav.data.store import write_episode_group
+
+    root = write_synthetic_dataset(tmp_path / "ds", episodes=1, length=4, image_size=8)
+    real_mkdir = pathlib.Path.mkdir
+    raced = []
+
+    def mkdir(self, *args, **kwargs):
+        if self.name == ".partial" and not raced:
+            raced.append(self)
+            real_mkdir(self, parents=True, exist_ok=True)
+            self.rmdir()  # the other writer's rmdir, between the mkdir and its is_dir check
+            raise FileExistsError(17, "File exists", str(self))
+        return real_mkdir(self, *args, **kwargs)
+
+    monkeypatch.setattr(pathlib.Path, "mkdir", mkdir)
+    ep = make_synthetic_episode(length=4, image_size=8, seed=1)
+    entry = write_episode_group(root, 1, ep, seed=1, attempt=0, split="train")
+    assert raced and entry.checksum == episode_checksum(ep.arrays)
+    assert open_dataset(root, verify="full").read_episode(0).length == 4
+    assert (root / "episodes" / entry.name).is_dir() and not (root / ".partial").exists()

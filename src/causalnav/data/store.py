@@ -102,6 +102,20 @@ def _is_empty_dir(path: Path) -> bool:
     return path.is_dir() and not any(path.iterdir())
 
 
+def make_partial_dir(tmp: Path) -> None:
+    """Create the unique folder ``tmp`` inside a ``.partial/`` folder that other writers remove
+    once it is empty (``rmdir``): retried while another writer removes the parent in between."""
+    for _ in range(1000):
+        try:
+            tmp.parent.mkdir(parents=True, exist_ok=True)
+            tmp.mkdir()
+            return
+        except (FileNotFoundError, FileExistsError):  # the parent vanished between the two calls
+            if tmp.is_dir():
+                return
+    raise DataError(f"could not create {tmp}: its parent folder keeps disappearing")
+
+
 def _init_store(root: Path) -> None:
     zarr.open_group(str(root), mode="w", zarr_format=3, attributes=dict(ROOT_ATTRS))
     zarr.open_group(str(root / EPISODES_GROUP), mode="w", zarr_format=3)
@@ -133,8 +147,10 @@ def write_episode_group(
     }
     attrs = {"code_version": code_version(), **episode.attrs, EPISODE_META: meta}
     tmp = root / PARTIAL_DIR / f"{name}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
-    tmp.parent.mkdir(parents=True, exist_ok=True)
-    group = zarr.open_group(str(tmp), mode="w", zarr_format=3, attributes=attrs)
+    make_partial_dir(tmp)
+    # "w-": create in the (empty, unique) folder; "w" would first delete it, and a concurrent
+    # writer's rmdir of the emptied .partial/ could then pull the parent from under this one
+    group = zarr.open_group(str(tmp), mode="w-", zarr_format=3, attributes=attrs)
     for arr_name in episode.array_names:
         data = episode.arrays[arr_name]
         arr = group.create_array(
