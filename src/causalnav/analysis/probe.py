@@ -14,7 +14,11 @@ split, beside the best constant (the train split's median):
   from the heading's forward axis, degrees;
 - ``avoid lateral`` and ``avoid vertical``: the same angles of the avoid label
   (:mod:`causalnav.expert.avoid`), in datasets relabelled with ``causalnav data relabel DATA
-  --label avoid``.
+  --label avoid``;
+- ``avoid detour``: the avoid label's lateral angle minus the target's bearing, what the label
+  adds to the target direction (0 where the corridor is free). The avoid label agrees with the
+  target direction on most frames, so ``avoid lateral`` is read about as well as the bearing
+  whether or not the detours are; this row asks about the detours alone.
 
 Only frames with the target inside the camera's field of view count. A quantity the head fits
 on the train split but not on the validation split is memorised from the few scenes, not read.
@@ -43,10 +47,10 @@ if TYPE_CHECKING:
 __all__ = ["AVOID_QUANTITIES", "ProbeConfig", "ProbeRow", "probe", "probe_quantities", "write_probe"]
 
 #: the angles of the avoid label (rows only for a relabelled dataset)
-AVOID_QUANTITIES = ("avoid lateral", "avoid vertical")
+AVOID_QUANTITIES = ("avoid lateral", "avoid vertical", "avoid detour")
 QUANTITIES = ("target bearing", "target elevation", "label lateral", "label vertical", *AVOID_QUANTITIES)
 #: the quantities whose sign a left-right mirror image flips
-LATERAL = ("target bearing", "label lateral", "avoid lateral")
+LATERAL = ("target bearing", "label lateral", "avoid lateral", "avoid detour")
 
 
 @dataclass(frozen=True)
@@ -125,6 +129,7 @@ def probe_quantities(dataset: Dataset, slot: int) -> tuple[NDArray[np.bool_], di
         avoid = read_relabelled(dataset, slot, "avoid")[0].astype(np.float64)
         out["avoid lateral"] = np.arctan2(avoid[:, 1], avoid[:, 0])
         out["avoid vertical"] = np.arcsin(np.clip(avoid[:, 2], -1.0, 1.0))
+        out["avoid detour"] = wrap_angle(out["avoid lateral"] - bearing)
     return in_view, out
 
 

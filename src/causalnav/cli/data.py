@@ -96,7 +96,7 @@ def probe_command(
     seed: Annotated[int, typer.Option(help="Torch seed of the heads and the batch order.")] = 0,
     flip: Annotated[bool, typer.Option(help="Also train on the mirror images (lateral angles negated).")] = False,
     readout: Annotated[str, typer.Option(help="Image encoder probed: flatten (the paper's conv head) or keypoints (full-resolution conv + spatial softmax).")] = "flatten",
-    quantity: Annotated[list[str] | None, typer.Option(help="Probe only this quantity (repeatable): target bearing, target elevation, label lateral, label vertical, avoid lateral, avoid vertical (default: all the dataset has).")] = None,
+    quantity: Annotated[list[str] | None, typer.Option(help="Probe only this quantity (repeatable): target bearing, target elevation, label lateral, label vertical, avoid lateral, avoid vertical, avoid detour (default: all the dataset has).")] = None,
 ) -> None:
     """Can the conv head read the target from the frames? A fresh head per quantity (the
     target's bearing and elevation, the expert label's angles, the avoid label's angles once
