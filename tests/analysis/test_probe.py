@@ -71,18 +71,20 @@ def test_a_relabelled_dataset_gets_the_avoid_rows(real_dataset: Path, tmp_path: 
     import shutil
 
     from causalnav.data.relabel import read_relabelled, relabel
+    from causalnav.expert.avoid import CLEAR, UNSEEN
 
     copy = Path(shutil.copytree(real_dataset, tmp_path / "ds"))
     relabel(copy)
     ds = open_dataset(copy)
     slot = ds.split("train")[0].slot
     _, q = probe_quantities(ds, slot)
-    avoid = read_relabelled(ds, slot)[0].astype(np.float64)
+    avoid, kinds = read_relabelled(ds, slot)
+    avoid = avoid.astype(np.float64)
     np.testing.assert_allclose(q["avoid lateral"], np.arctan2(avoid[:, 1], avoid[:, 0]))
     np.testing.assert_allclose(q["avoid vertical"], np.arcsin(np.clip(avoid[:, 2], -1, 1)))
     # the detour: what the avoid label adds to the target's bearing; none where it is the target
     # direction (the corridor free, or the target out of view)
-    target_kind = read_relabelled(ds, slot)[1] == 0
+    target_kind = np.isin(kinds, (CLEAR, UNSEEN))
     assert target_kind.any()
     np.testing.assert_allclose(q["avoid detour"][target_kind], 0.0, atol=1e-5)
     np.testing.assert_allclose(np.sin(q["avoid detour"]), np.sin(q["avoid lateral"] - q["target bearing"]), atol=1e-9)

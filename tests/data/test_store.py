@@ -231,7 +231,6 @@ def test_second_write_of_a_slot_keeps_the_first_copy(tmp_path: Path) -> None:
     np.testing.assert_array_equal(open_dataset(root).read_episode(0)["image"], before["image"])
 
 
-
 def test_a_write_survives_another_writer_removing_partial(tmp_path: Path, monkeypatch) -> None:
     # the race of two collection workers: this one's mkdir of .partial/ finds it present, the
     # other removes it (its own write done, .partial/ empty) before this one checks it, and

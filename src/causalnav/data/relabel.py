@@ -38,6 +38,7 @@ from numpy.typing import NDArray
 from zarr.codecs import BloscCodec, Crc32cCodec
 
 from causalnav.data.schema import MOCAP_POS, POSITION, QPOS, QUATERNION, QVEL, TARGET
+from causalnav.data.store import make_partial_dir
 from causalnav.errors import ConfigError, DataError
 from causalnav.files import write_atomic
 from causalnav.geometry import quaternion_yaw
@@ -199,8 +200,8 @@ def _compressors() -> list[Any]:
 
 def _write_group(folder: Path, name: str, arrays: dict[str, np.ndarray], attrs: dict[str, Any]) -> None:
     tmp = folder / PARTIAL_DIR / f"{name}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
-    tmp.parent.mkdir(parents=True, exist_ok=True)
-    group = zarr.open_group(str(tmp), mode="w", zarr_format=3, attributes=attrs)
+    make_partial_dir(tmp)
+    group = zarr.open_group(str(tmp), mode="w-", zarr_format=3, attributes=attrs)
     for key, data in arrays.items():
         arr = group.create_array(key, shape=data.shape, dtype=data.dtype, chunks=data.shape or (1,),
                                  compressors=_compressors(), config={"write_empty_chunks": True})
